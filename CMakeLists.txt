@@ -1,0 +1,78 @@
+cmake_minimum_required(VERSION 3.25)
+project(voxray VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+add_compile_options(-Wall -Wextra)
+
+find_package(glm REQUIRED)
+find_package(TBB REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(ZLIB REQUIRED)
+# Debian's NIFTIConfig.cmake names /usr/lib/libznz.so.* paths that the package does not
+# install, so the nifti2 library is located directly.
+find_path(NIFTI_INCLUDE_DIR nifti2_io.h PATH_SUFFIXES nifti REQUIRED)
+find_library(NIFTI2_LIBRARY nifti2 REQUIRED)
+find_library(ZNZ_LIBRARY znz REQUIRED)
+# Debian's TeemConfig.cmake points at the package's build folder; locate teem directly.
+find_path(TEEM_INCLUDE_DIR teem/nrrd.h REQUIRED)
+find_library(TEEM_LIBRARY teem REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
+
+# core: volume, transfer function, camera, scene, image. No GL, no file formats.
+add_library(voxray_core STATIC
+  src/core/volume.cpp
+  src/core/scene.cpp
+  src/core/transfer_function.cpp
+  src/core/render_params.cpp
+  src/core/blue_noise.cpp
+  src/core/image.cpp
+)
+target_include_directories(voxray_core PUBLIC src)
+target_link_libraries(voxray_core PUBLIC glm::glm nlohmann_json::nlohmann_json)
+target_compile_definitions(voxray_core PUBLIC GLM_FORCE_XYZW_ONLY)
+
+# io: volume loaders, PNG, scene and preset files.
+add_library(voxray_io STATIC
+  src/io/compression.cpp
+  src/io/load_volume.cpp
+  src/io/nifti_loader.cpp
+  src/io/nrrd_loader.cpp
+  src/io/metaimage_loader.cpp
+  src/io/vtk_legacy_loader.cpp
+  src/io/vtkjs_loader.cpp
+  src/io/raw_loader.cpp
+  src/io/png_io.cpp
+  src/io/scene_file.cpp
+)
+target_include_directories(voxray_io PRIVATE ${TEEM_INCLUDE_DIR} ${NIFTI_INCLUDE_DIR})
+target_link_libraries(voxray_io PUBLIC voxray_core PRIVATE ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} ${TEEM_LIBRARY} ZLIB::ZLIB PkgConfig::STB)
+target_compile_definitions(voxray_io PUBLIC VOXRAY_PRESET_DIR="${CMAKE_CURRENT_SOURCE_DIR}/presets")
+
+# cpu: the multi-threaded CPU ray marcher.
+add_library(voxray_cpu STATIC src/cpu/cpu_renderer.cpp)
+target_link_libraries(voxray_cpu PUBLIC voxray_core PRIVATE TBB::tbb)
+
+# cli: the voxray executable.
+add_executable(voxray src/cli/main.cpp)
+target_link_libraries(voxray PRIVATE voxray_io voxray_cpu CLI11::CLI11)
+
+enable_testing()
+find_package(GTest REQUIRED)
+file(GLOB VOXRAY_TEST_SOURCES CONFIGURE_DEPENDS tests/*.cpp)
+add_executable(voxray_tests ${VOXRAY_TEST_SOURCES})
+target_link_libraries(voxray_tests PRIVATE voxray_io voxray_cpu GTest::gtest_main TBB::tbb)
+target_compile_definitions(voxray_tests PRIVATE
+  VOXRAY_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+  VOXRAY_SHARED_DATA="${CMAKE_CURRENT_SOURCE_DIR}/../shared/data"
+  VOXRAY_EXE="$<TARGET_FILE:voxray>")
+add_dependencies(voxray_tests voxray)
+include(GoogleTest)
+gtest_discover_tests(voxray_tests DISCOVERY_TIMEOUT 60)
