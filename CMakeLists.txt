@@ -37,7 +37,6 @@ add_library(voxray_core STATIC
 )
 target_include_directories(voxray_core PUBLIC src)
 target_link_libraries(voxray_core PUBLIC glm::glm nlohmann_json::nlohmann_json)
-target_compile_definitions(voxray_core PUBLIC GLM_FORCE_XYZW_ONLY)
 
 # io: volume loaders, PNG, scene and preset files.
 add_library(voxray_io STATIC

@@ -1,1 +1,148 @@
-int main(){return 0;}
+// voxray: the command-line front end (DESIGN.md §3). Thin by design: it parses
+// arguments, loads the scene and volume through io, and calls a renderer.
+#include <cstdio>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "core/render_params.h"
+#include "core/transfer_function.h"
+#include "cpu/cpu_renderer.h"
+#include "io/load_volume.h"
+#include "io/png_io.h"
+#include "io/scene_file.h"
+
+using namespace voxray;
+using nlohmann::json;
+
+namespace {
+
+constexpr int kExitBadInput = 1;
+constexpr int kExitUsage = 2;
+
+json vec3Json(glm::dvec3 v) { return json::array({v.x, v.y, v.z}); }
+
+int runInfo(const std::string& input, bool as_json) {
+  std::optional<RawLayout> raw;
+  std::filesystem::path path = input;
+  if (isSceneFile(input)) {
+    Scene scene = loadScene(input, {});
+    path = scene.volume.path;
+    raw = scene.volume.raw;
+  }
+  Volume v = loadVolume(path, raw);
+  auto bounds = v.worldBounds();
+  json direction = json::array();
+  for (int row = 0; row < 3; ++row) direction.push_back(json::array({v.direction[0][row], v.direction[1][row], v.direction[2][row]}));
+  json info = {{"path", path.string()},
+               {"dims", {v.dims[0], v.dims[1], v.dims[2]}},
+               {"type", scalarTypeName(v.type)},
+               {"spacing", vec3Json(v.spacing)},
+               {"origin", vec3Json(v.origin)},
+               {"direction", direction},
+               {"bounds", {vec3Json(bounds[0]), vec3Json(bounds[1])}},
+               {"range", {v.range[0], v.range[1]}},
+               {"bytes", v.byteCount()}};
+  if (as_json) {
+    std::cout << info.dump() << "\n";
+    return 0;
+  }
+  std::cout << "file:      " << path.string() << "\n"
+            << "dims:      " << v.dims[0] << " x " << v.dims[1] << " x " << v.dims[2] << "\n"
+            << "type:      " << scalarTypeName(v.type) << "\n"
+            << "spacing:   " << info["spacing"].dump() << " mm\n"
+            << "origin:    " << info["origin"].dump() << "\n"
+            << "direction: " << direction.dump() << "\n"
+            << "bounds:    " << info["bounds"].dump() << "\n"
+            << "range:     " << info["range"].dump() << "\n";
+  return 0;
+}
+
+struct RenderOptions {
+  std::string input, output, size, renderer = "cpu";
+  std::vector<std::string> settings;
+  int threads = 0;
+  bool stats = false;
+};
+
+int runRender(const RenderOptions& opt) {
+  Scene scene = loadScene(opt.input, opt.settings);
+  if (!opt.size.empty()) {
+    int w = 0, h = 0;
+    char tail = 0;
+    if (std::sscanf(opt.size.c_str(), "%dx%d%c", &w, &h, &tail) != 2 || w < 1 || h < 1 || w > 16384 || h > 16384)
+      throw Error("--size '" + opt.size + "': expected WxH with both from 1 to 16384, e.g. --size 512x512");
+    scene.image.width = w;
+    scene.image.height = h;
+  }
+  if (opt.renderer != "cpu")
+    throw Error("--renderer " + opt.renderer + ": only the cpu renderer is built so far (the OpenGL renderer is issue 3)");
+  Volume volume = loadVolume(scene.volume.path, scene.volume.raw);
+  resolveTransferFunction(scene.tf);
+  TransferTable table = bakeTransferFunction(scene.tf, volume.range);
+  RenderParams params = makeRenderParams(scene, volume);
+  RenderStats stats;
+  Image image = renderCpu(volume, params, table, opt.threads, &stats);
+  writePngAtomic(opt.output, image.width, image.height, toRgba8(image));
+  if (opt.stats) {
+    json line = {{"ms", stats.ms},         {"samples", stats.samples},   {"width", image.width},
+                 {"height", image.height}, {"renderer", opt.renderer},   {"threads", stats.threads},
+                 {"mode", renderModeName(scene.render.mode)}, {"frames", scene.render.frames},
+                 {"samples_per_second", stats.ms > 0 ? double(stats.samples) / (stats.ms * 1e-3) : 0.0}};
+    std::cout << line.dump() << "\n";
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"voxray: ray-marching volume renderer"};
+  app.require_subcommand(1);
+
+  std::string info_input;
+  bool info_json = false;
+  CLI::App* info = app.add_subcommand("info", "Print a volume's size, type, geometry and value range");
+  info->add_option("INPUT", info_input, "volume file or folder, or a scene .json")->required();
+  info->add_flag("--json", info_json, "print one JSON object");
+
+  RenderOptions render_options;
+  CLI::App* render = app.add_subcommand("render", "Render a volume or scene to a PNG");
+  render->add_option("INPUT", render_options.input, "volume file or folder, or a scene .json")->required();
+  render->add_option("-o,--output", render_options.output, "output PNG")->required();
+  render->add_option("--size", render_options.size, "image size WxH (overrides image.width/height)");
+  render->add_option("--renderer", render_options.renderer, "cpu or gl")->check(CLI::IsMember({"cpu", "gl"}));
+  render->add_option("--set", render_options.settings, "KEY=VALUE: set a scene key (JSON value or bare string)");
+  render->add_option("--threads", render_options.threads, "worker threads (default: all)")->check(CLI::Range(1, 1024));
+  render->add_flag("--stats", render_options.stats, "print render statistics as one JSON line");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp&) {
+    std::cout << app.help();
+    return 0;
+  } catch (const CLI::ParseError& e) {
+    if (e.get_exit_code() == 0) return app.exit(e);
+    std::cerr << "voxray: error: " << e.what() << " (run 'voxray --help')\n";
+    return kExitUsage;
+  }
+
+  try {
+    if (*info) return runInfo(info_input, info_json);
+    if (*render) return runRender(render_options);
+  } catch (const Error& e) {
+    std::cerr << "voxray: error: " << e.what() << "\n";
+    return kExitBadInput;
+  } catch (const std::bad_alloc&) {
+    std::cerr << "voxray: error: out of memory\n";
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    std::cerr << "voxray: error: " << e.what() << "\n";
+    return kExitBadInput;
+  }
+  return kExitUsage;
+}

@@ -1,1 +1,41 @@
-// placeholder, filled in by the issue-2 work
+#include "core/image.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "core/error.h"
+
+namespace voxray {
+
+std::vector<std::uint8_t> toRgba8(const Image& image) {
+  std::vector<std::uint8_t> out(image.pixels.size() * 4);
+  auto quantize = [](float v) { return std::uint8_t(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f)); };
+  for (std::size_t i = 0; i < image.pixels.size(); ++i) {
+    glm::vec4 p = image.pixels[i];
+    float a = std::clamp(p.a, 0.0f, 1.0f);
+    glm::vec3 straight = a > 0.0f ? glm::vec3(p) / a : glm::vec3(0.0f);
+    out[4 * i + 0] = quantize(straight.r);
+    out[4 * i + 1] = quantize(straight.g);
+    out[4 * i + 2] = quantize(straight.b);
+    out[4 * i + 3] = quantize(a);
+  }
+  return out;
+}
+
+double psnr(const std::vector<std::uint8_t>& a, const std::vector<std::uint8_t>& b) {
+  VOXRAY_CHECK(a.size() == b.size() && a.size() % 4 == 0);
+  double sum = 0.0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    if (i % 4 == 3) continue;
+    double d = double(a[i]) - double(b[i]);
+    sum += d * d;
+    ++n;
+  }
+  if (sum == 0.0) return std::numeric_limits<double>::infinity();
+  double mse = sum / double(n);
+  return 10.0 * std::log10(255.0 * 255.0 / mse);
+}
+
+}  // namespace voxray

@@ -1,1 +1,103 @@
-// placeholder, filled in by the issue-2 work
+#include "core/transfer_function.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.h"
+
+namespace voxray {
+
+namespace {
+
+// Piecewise-linear interpolation through (value, y) points sorted by value,
+// constant beyond the first and last point.
+template <typename Y>
+Y piecewiseLinear(const std::vector<std::pair<double, Y>>& points, double value) {
+  if (value <= points.front().first) return points.front().second;
+  if (value >= points.back().first) return points.back().second;
+  auto upper = std::upper_bound(points.begin(), points.end(), value,
+                                [](double v, const std::pair<double, Y>& p) { return v < p.first; });
+  auto lower = upper - 1;
+  double span = upper->first - lower->first;
+  double f = span > 0 ? (value - lower->first) / span : 1.0;
+  return lower->second + (upper->second - lower->second) * f;
+}
+
+template <typename Y>
+void sortByValue(std::vector<std::pair<double, Y>>& points) {
+  std::stable_sort(points.begin(), points.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+}
+
+double entryValue(const TransferTable& t, int i) {
+  return double(t.lo) + double(i) * (double(t.hi) - double(t.lo)) / double(TransferTable::kSize - 1);
+}
+
+}  // namespace
+
+glm::dvec2 transferRange(const TransferFunctionDesc& tf, glm::dvec2 data_range) {
+  glm::dvec2 r = tf.range.value_or(data_range);
+  if (!(r[1] > r[0])) r = {r[0] - 0.5, r[0] + 0.5};
+  return r;
+}
+
+TransferTable bakeTransferFunction(const TransferFunctionDesc& tf, glm::dvec2 data_range) {
+  VOXRAY_CHECK(tf.type != TfType::preset);
+  TransferTable table;
+  glm::dvec2 range = transferRange(tf, data_range);
+  table.lo = float(range[0]);
+  table.hi = float(range[1]);
+  table.rgba.resize(TransferTable::kSize);
+
+  switch (tf.type) {
+    case TfType::points: {
+      glm::dvec2 data = data_range[1] > data_range[0] ? data_range : range;
+      std::vector<std::pair<double, glm::dvec3>> colors;
+      for (const auto& p : tf.color_points) colors.push_back({p[0], glm::dvec3(p[1], p[2], p[3])});
+      if (colors.empty()) colors = {{data[0], glm::dvec3(0.0)}, {data[1], glm::dvec3(1.0)}};
+      std::vector<std::pair<double, double>> alphas;
+      for (const auto& p : tf.opacity_points) alphas.push_back({p[0], p[1]});
+      if (alphas.empty()) alphas = {{data[0], 0.0}, {data[1], 1.0}};
+      sortByValue(colors);
+      sortByValue(alphas);
+      for (int i = 0; i < TransferTable::kSize; ++i) {
+        double v = entryValue(table, i);
+        table.rgba[i] = glm::vec4(glm::vec3(piecewiseLinear(colors, v)), float(piecewiseLinear(alphas, v)));
+      }
+      break;
+    }
+    case TfType::lut: {
+      if (tf.lut_pixels.empty()) throw fileError(tf.lut.string(), "the LUT image has no pixels");
+      // The LUT's pixel centres span [lo, hi] like the table's entries.
+      std::vector<std::pair<double, glm::dvec4>> points;
+      std::size_t n = tf.lut_pixels.size();
+      for (std::size_t k = 0; k < n; ++k) {
+        double v = n == 1 ? range[0] : range[0] + (range[1] - range[0]) * double(k) / double(n - 1);
+        points.push_back({v, tf.lut_pixels[k]});
+      }
+      for (int i = 0; i < TransferTable::kSize; ++i) table.rgba[i] = glm::vec4(piecewiseLinear(points, entryValue(table, i)));
+      break;
+    }
+    case TfType::bands: {
+      const Band& b = tf.bands;
+      VOXRAY_CHECK(b.colors.size() == b.thresholds.size() + 1);
+      for (int i = 0; i < TransferTable::kSize; ++i) {
+        double v = entryValue(table, i);
+        std::size_t band = std::upper_bound(b.thresholds.begin(), b.thresholds.end(), v) - b.thresholds.begin();
+        table.rgba[i] = glm::vec4(b.colors[band]);
+      }
+      break;
+    }
+    case TfType::preset:
+      break;
+  }
+  return table;
+}
+
+TransferTable opacityCorrected(const TransferTable& table, double step, double unit_distance) {
+  TransferTable out = table;
+  double exponent = step / unit_distance;
+  for (glm::vec4& e : out.rgba) e.a = float(1.0 - std::pow(1.0 - std::clamp(double(e.a), 0.0, 1.0), exponent));
+  return out;
+}
+
+}  // namespace voxray

@@ -1,1 +1,300 @@
-// placeholder, filled in by the issue-2 work
+#include "cpu/cpu_renderer.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include <tbb/blocked_range2d.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include "core/blue_noise.h"
+#include "cpu/sampler.h"
+
+namespace voxray {
+
+namespace {
+
+constexpr int kTileSize = 16;
+constexpr int kBisectionSteps = 10;
+
+// Clips [t0, t1] of the ray o + t·d (index space) to the kept half-space of one plane.
+inline void clipToPlane(glm::vec4 plane, glm::vec3 o, glm::vec3 d, float& t0, float& t1) {
+  float f0 = glm::dot(glm::vec3(plane), o) + plane.w;  // plane value at t = 0
+  float slope = glm::dot(glm::vec3(plane), d);
+  if (slope == 0.0f) {
+    if (!(f0 < 0.0f)) t1 = -1.0f;  // parallel and outside: nothing kept
+    return;
+  }
+  float t = -f0 / slope;
+  if (slope > 0.0f)
+    t1 = std::min(t1, t);
+  else
+    t0 = std::max(t0, t);
+}
+
+// Everything a ray needs, in index space, with the parameter t still in world units.
+struct IndexRay {
+  glm::vec3 origin, direction;  // index space; |direction| is voxels per world unit
+  glm::vec3 world_origin, world_direction;
+  float t0, t1;
+};
+
+IndexRay makeIndexRay(const RenderParams& p, int x, int y) {
+  float u = (float(x) + 0.5f) / float(p.image.x) * 2.0f - 1.0f;
+  float v = 1.0f - (float(y) + 0.5f) / float(p.image.y) * 2.0f;
+  glm::vec3 forward(p.cameraForward), right(p.cameraRight), up(p.cameraUp);
+  glm::vec3 origin(p.cameraPosition), direction;
+  if (p.cameraPosition.w == 0.0f) {
+    float tan_half = p.cameraForward.w, aspect = p.cameraRight.w;
+    direction = glm::normalize(forward + u * tan_half * aspect * right + v * tan_half * up);
+  } else {
+    float h = p.cameraUp.w, aspect = p.cameraRight.w;
+    origin += u * (h * aspect * 0.5f) * right + v * (h * 0.5f) * up;
+    direction = forward;
+  }
+  IndexRay ray;
+  ray.world_origin = origin;
+  ray.world_direction = direction;
+  ray.origin = glm::vec3(p.indexFromWorld * glm::vec4(origin, 1.0f));
+  ray.direction = glm::mat3(p.indexFromWorld) * direction;
+
+  // Slab test against the volume box [-0.5, n - 0.5] in index space.
+  float t0 = 0.0f, t1 = std::numeric_limits<float>::infinity();
+  for (int a = 0; a < 3; ++a) {
+    float lo = -0.5f, hi = p.dims[a] - 0.5f;
+    float o = ray.origin[a], d = ray.direction[a];
+    if (std::abs(d) < 1e-12f) {
+      if (o < lo || o > hi) t1 = -1.0f;
+      continue;
+    }
+    float ta = (lo - o) / d, tb = (hi - o) / d;
+    t0 = std::max(t0, std::min(ta, tb));
+    t1 = std::min(t1, std::max(ta, tb));
+  }
+  for (int k = 0; k < p.mode.z; ++k) clipToPlane(p.clipPlanes[k], ray.origin, ray.direction, t0, t1);
+  ray.t0 = t0;
+  ray.t1 = t1;
+  return ray;
+}
+
+// The per-sample work, one instance per voxel type. No allocation, virtual call or
+// branch on the scene inside the sample loops beyond the mode switch per ray.
+template <typename T>
+class Marcher {
+ public:
+  Marcher(const Volume& volume, const RenderParams& p, const TransferTable& tf, const TransferTable& tf_step)
+      : sampler_(volume), p_(p), tf_(tf), tf_step_(tf_step), noise_(blueNoise()) {
+    step_ = p.dims.w;
+    nearest_ = p.mode.y == kInterpNearest;
+    shading_ = p.shadingControl.w != 0.0f;
+    headlight_ = p.shadingControl.z != 0.0f;
+    h_ = p.shadingControl.y;
+    gradient_to_world_ = glm::mat3(p.gradientToWorld);
+  }
+
+  // Colour (premultiplied) and alpha of one pixel in one frame, background included.
+  glm::vec4 pixel(int x, int y, int frame, std::uint64_t& samples) const {
+    IndexRay ray = makeIndexRay(p_, x, y);
+    glm::vec4 acc(0.0f);  // C (rgb) and A
+    if (ray.t0 < ray.t1) {
+      float j = p_.march.y != 0.0f ? jitterOffset(noise_, x, y, frame) : 0.5f;
+      switch (p_.mode.x) {
+        case kModeComposite: acc = composite(ray, j, samples); break;
+        case kModeAccumulate: acc = accumulate(ray, j, samples); break;
+        case kModeMip:
+        case kModeMinip:
+        case kModeAverage: acc = reduce(ray, j, samples); break;
+        case kModeIsosurface: acc = isosurface(ray, j, samples); break;
+        default: break;
+      }
+    }
+    float rest = 1.0f - acc.a;
+    return glm::vec4(glm::vec3(acc) + rest * glm::vec3(p_.background), acc.a + rest * p_.background.a);
+  }
+
+ private:
+  float value(glm::vec3 p) const { return sampler_.sample(p, nearest_); }
+
+  // Number of samples t0 + (k + j)·Δ below t1.
+  int sampleCount(const IndexRay& ray, float j) const {
+    float n = std::ceil((ray.t1 - ray.t0) / step_ - j);
+    return n > 0.0f ? int(std::min(n, 1e8f)) : 0;
+  }
+
+  glm::vec3 shade(glm::vec3 color, glm::vec3 p_index, float t, const IndexRay& ray) const {
+    glm::vec3 g((value(p_index + glm::vec3(h_, 0, 0)) - value(p_index - glm::vec3(h_, 0, 0))),
+                (value(p_index + glm::vec3(0, h_, 0)) - value(p_index - glm::vec3(0, h_, 0))),
+                (value(p_index + glm::vec3(0, 0, h_)) - value(p_index - glm::vec3(0, 0, h_))));
+    g = gradient_to_world_ * (g / (2.0f * h_));
+    float len = glm::length(g);
+    glm::vec3 n = len > 0.0f ? -g / len : glm::vec3(0.0f);
+    glm::vec3 l = headlight_ ? -ray.world_direction
+                             : glm::normalize(glm::vec3(p_.lightPosition) - (ray.world_origin + t * ray.world_direction));
+    glm::vec3 h = glm::normalize(l - ray.world_direction);
+    glm::vec3 light(p_.lightColor);
+    float diffuse = std::max(glm::dot(n, l), 0.0f);
+    float specular = p_.shadingTerms.z > 0.0f ? std::pow(std::max(glm::dot(n, h), 0.0f), p_.shadingTerms.w) : 0.0f;
+    return color * (p_.shadingTerms.x + p_.shadingTerms.y * diffuse) * light + p_.shadingTerms.z * specular * light;
+  }
+
+  glm::vec4 composite(const IndexRay& ray, float j, std::uint64_t& samples) const {
+    int n = sampleCount(ray, j);
+    glm::vec3 color(0.0f);
+    float alpha = 0.0f;
+    const float early_exit = p_.march.x, threshold = p_.shadingControl.x;
+    int k = 0;
+    for (; k < n; ++k) {
+      float t = ray.t0 + (float(k) + j) * step_;
+      glm::vec3 pos = ray.origin + t * ray.direction;
+      float v = value(pos);
+      glm::vec4 c = tf_step_.lookup(v);
+      if (c.a <= 0.0f) continue;
+      glm::vec3 rgb(c);
+      if (shading_ && v >= threshold) rgb = shade(rgb, pos, t, ray);
+      float w = (1.0f - alpha) * c.a;
+      color += w * rgb;
+      alpha += w;
+      if (alpha >= early_exit) {
+        ++k;
+        break;
+      }
+    }
+    samples += std::uint64_t(k);
+    return glm::vec4(color, alpha);
+  }
+
+  glm::vec4 accumulate(const IndexRay& ray, float j, std::uint64_t& samples) const {
+    int n = sampleCount(ray, j);
+    float acc = 0.0f;  // the lab's samples are grey (s, s, s, s): C and A stay equal
+    const float weight = p_.march.z, early_exit = p_.march.x;
+    int k = 0;
+    for (; k < n; ++k) {
+      float t = ray.t0 + (float(k) + j) * step_;
+      float s = glm::clamp((value(ray.origin + t * ray.direction) - p_.tfRange.x) * p_.tfRange.z, 0.0f, 1.0f);
+      acc += weight * (1.0f - acc) * s;
+      if (acc >= early_exit) {
+        ++k;
+        break;
+      }
+    }
+    samples += std::uint64_t(k);
+    return glm::vec4(acc);
+  }
+
+  glm::vec4 reduce(const IndexRay& ray, float j, std::uint64_t& samples) const {
+    int n = sampleCount(ray, j);
+    if (n == 0) return glm::vec4(0.0f);
+    float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+    double sum = 0.0;
+    for (int k = 0; k < n; ++k) {
+      float t = ray.t0 + (float(k) + j) * step_;
+      float v = value(ray.origin + t * ray.direction);
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+      sum += v;
+    }
+    samples += std::uint64_t(n);
+    float v = p_.mode.x == kModeMip ? hi : p_.mode.x == kModeMinip ? lo : float(sum / n);
+    glm::vec4 c = tf_.lookup(v);
+    return glm::vec4(glm::vec3(c) * c.a, c.a);
+  }
+
+  glm::vec4 isosurface(const IndexRay& ray, float j, std::uint64_t& samples) const {
+    const float iso = p_.march.w;
+    float t_prev = ray.t0;
+    float v_prev = value(ray.origin + t_prev * ray.direction);
+    int n = sampleCount(ray, j);
+    float t_hit = -1.0f;
+    if (v_prev >= iso) {
+      t_hit = ray.t0;  // the ray enters inside the surface (e.g. on a clip plane)
+    } else {
+      for (int k = 0; k < n; ++k) {
+        float t = ray.t0 + (float(k) + j) * step_;
+        float v = value(ray.origin + t * ray.direction);
+        if (v >= iso) {
+          samples += std::uint64_t(k + 1);
+          t_hit = bisect(ray, t_prev, t, iso);
+          break;
+        }
+        t_prev = t;
+      }
+      if (t_hit < 0.0f) samples += std::uint64_t(n);
+    }
+    if (t_hit < 0.0f) return glm::vec4(0.0f);
+    glm::vec3 rgb(tf_.lookup(iso));
+    if (shading_) rgb = shade(rgb, ray.origin + t_hit * ray.direction, t_hit, ray);
+    return glm::vec4(rgb, 1.0f);
+  }
+
+  // Refines a crossing of `iso` known to lie in (t_below, t_above].
+  float bisect(const IndexRay& ray, float t_below, float t_above, float iso) const {
+    for (int i = 0; i < kBisectionSteps; ++i) {
+      float mid = 0.5f * (t_below + t_above);
+      if (value(ray.origin + mid * ray.direction) >= iso)
+        t_above = mid;
+      else
+        t_below = mid;
+    }
+    return 0.5f * (t_below + t_above);
+  }
+
+  VoxelSampler<T> sampler_;
+  const RenderParams& p_;
+  const TransferTable& tf_;       // as baked: MIP, MinIP, average, isosurface
+  const TransferTable& tf_step_;  // alpha corrected for the step: composite
+  const std::array<float, kBlueNoiseSize * kBlueNoiseSize>& noise_;
+  float step_;
+  bool nearest_, shading_, headlight_;
+  float h_;
+  glm::mat3 gradient_to_world_;
+};
+
+}  // namespace
+
+RayInterval primaryRay(const RenderParams& params, int x, int y) {
+  IndexRay r = makeIndexRay(params, x, y);
+  return {r.world_origin, r.world_direction, r.t0, r.t1};
+}
+
+Image renderCpu(const Volume& volume, const RenderParams& params, const TransferTable& tf, int threads,
+                RenderStats* stats) {
+  auto start = std::chrono::steady_clock::now();
+  const int width = params.image.x, height = params.image.y;
+  // Without jitter every frame is the same picture: render it once.
+  const int frames = params.march.y != 0.0f ? std::max(1, params.image.z) : 1;
+  TransferTable tf_step = opacityCorrected(tf, params.dims.w, params.tfRange.w);
+  Image image(width, height);
+  std::atomic<std::uint64_t> total_samples{0};
+  int thread_count = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
+  tbb::task_arena arena(thread_count);
+
+  visitScalarType(volume.type, [&](auto tag) {
+    using T = decltype(tag);
+    Marcher<T> marcher(volume, params, tf, tf_step);
+    arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range2d<int>(0, height, kTileSize, 0, width, kTileSize),
+                        [&](const tbb::blocked_range2d<int>& tile) {
+                          std::uint64_t samples = 0;
+                          for (int y = tile.rows().begin(); y < tile.rows().end(); ++y)
+                            for (int x = tile.cols().begin(); x < tile.cols().end(); ++x) {
+                              glm::vec4 sum(0.0f);
+                              for (int f = 0; f < frames; ++f) sum += marcher.pixel(x, y, f, samples);
+                              image.at(x, y) = sum / float(frames);
+                            }
+                          total_samples += samples;
+                        });
+    });
+  });
+
+  if (stats) {
+    stats->ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    stats->samples = total_samples.load();
+    stats->threads = thread_count;
+  }
+  return image;
+}
+
+}  // namespace voxray

@@ -1,1 +1,183 @@
-// placeholder, filled in by the issue-2 work
+// NIfTI-1 and NIfTI-2 (.nii, .nii.gz) through the nifti2 library. The header is read
+// and checked first (shape, type, sizes against the file); only then are the voxels loaded.
+#include <nifti2_io.h>
+
+#include <cmath>
+#include <cstring>
+#include <span>
+#include <memory>
+#include <mutex>
+
+#include "core/error.h"
+#include "io/load_volume.h"
+#include "io/loader_util.h"
+
+namespace voxray {
+
+namespace {
+
+struct NiftiImageDeleter {
+  void operator()(nifti_image* image) const { nifti_image_free(image); }
+};
+using NiftiImagePtr = std::unique_ptr<nifti_image, NiftiImageDeleter>;
+
+// The library prints diagnostics to stderr unless its debug level is 0.
+void silenceNiftiLibrary() {
+  static std::once_flag once;
+  std::call_once(once, [] { nifti_set_debug_level(0); });
+}
+
+std::optional<ScalarType> scalarTypeOfNifti(int datatype) {
+  switch (datatype) {
+    case DT_UINT8: return ScalarType::u8;
+    case DT_INT8: return ScalarType::i8;
+    case DT_UINT16: return ScalarType::u16;
+    case DT_INT16: return ScalarType::i16;
+    case DT_UINT32: return ScalarType::u32;
+    case DT_INT32: return ScalarType::i32;
+    case DT_FLOAT32: return ScalarType::f32;
+    case DT_FLOAT64: return ScalarType::f64;
+    default: return std::nullopt;
+  }
+}
+
+// World from index, following the NIfTI rules: the sform when its code is set, else the
+// qform when its code is set, else plain pixdim scaling. NIfTI's RAS world is kept as is.
+glm::dmat4 niftiWorldFromIndex(const nifti_image& image) {
+  const nifti_dmat44* m = nullptr;
+  if (image.sform_code > 0)
+    m = &image.sto_xyz;
+  else if (image.qform_code > 0)
+    m = &image.qto_xyz;
+  glm::dmat4 world(1.0);
+  if (m) {
+    for (int row = 0; row < 3; ++row)
+      for (int col = 0; col < 4; ++col) world[col][row] = m->m[row][col];
+    return world;
+  }
+  // Analyze-style header: pixdim only. A zero or missing pixdim means 1 mm.
+  const double steps[3] = {image.dx, image.dy, image.dz};
+  for (int a = 0; a < 3; ++a) {
+    double step = std::abs(steps[a]);
+    world[a][a] = (std::isfinite(step) && step > 0.0) ? step : 1.0;
+  }
+  return world;
+}
+
+bool hasRescale(const nifti_image& image) {
+  double slope = image.scl_slope, inter = image.scl_inter;
+  if (!std::isfinite(slope) || !std::isfinite(inter) || slope == 0.0) return false;  // 0: "not used"
+  return !(slope == 1.0 && inter == 0.0);
+}
+
+// value * slope + inter, as float32 (the contract for rescaled volumes).
+std::vector<std::byte> rescaleToFloat(const std::byte* native, ScalarType type, std::size_t count,
+                                      double slope, double inter) {
+  std::vector<std::byte> out(count * sizeof(float));
+  float* dst = reinterpret_cast<float*>(out.data());
+  visitScalarType(type, [&](auto tag) {
+    using T = decltype(tag);
+    const T* src = reinterpret_cast<const T*>(native);
+    for (std::size_t i = 0; i < count; ++i) dst[i] = float(double(src[i]) * slope + inter);
+  });
+  return out;
+}
+
+// The library silently turns a dim < 1 into 1, which would hide a corrupt header; so the
+// stored dims are checked from the raw header (in file byte order, hence the swap).
+void checkStoredDims(const std::string& file) {
+  int version = 0;
+  void* raw = nifti_read_header(file.c_str(), &version, /*check=*/0);
+  if (!raw) return;  // nifti_image_read has already accepted it; nothing more to learn
+  std::array<std::int64_t, 4> dim{};
+  if (version == 1) {
+    nifti_1_header h;
+    std::memcpy(&h, raw, sizeof h);
+    const bool swapped = h.sizeof_hdr != 348;
+    for (int i = 0; i < 4; ++i) {
+      std::int16_t d = h.dim[i];
+      if (swapped) io::swapBytes(std::as_writable_bytes(std::span(&d, 1)), sizeof d);
+      dim[i] = d;
+    }
+  } else if (version == 2) {
+    nifti_2_header h;
+    std::memcpy(&h, raw, sizeof h);
+    const bool swapped = h.sizeof_hdr != 540;
+    for (int i = 0; i < 4; ++i) {
+      std::int64_t d = h.dim[i];
+      if (swapped) io::swapBytes(std::as_writable_bytes(std::span(&d, 1)), sizeof d);
+      dim[i] = d;
+    }
+  }
+  free(raw);
+  for (int axis = 1; axis <= 3 && axis <= dim[0]; ++axis)
+    if (dim[axis] <= 0)
+      throw fileError(file, "dimension " + std::to_string(axis) + " is " + std::to_string(dim[axis]) +
+                                "; dimensions must be positive (corrupt header?)");
+}
+
+}  // namespace
+
+Volume loadNifti(const std::filesystem::path& path) {
+  const std::string file = path.string();
+  const std::uint64_t onDisk = io::fileSize(path);
+  silenceNiftiLibrary();
+
+  NiftiImagePtr image(nifti_image_read(file.c_str(), /*read_data=*/0));
+  if (!image) throw fileError(file, "not a readable NIfTI-1/NIfTI-2 header (is the file a .nii or .nii.gz?)");
+  checkStoredDims(file);
+
+  // Shape: 3D scalar only.
+  const nifti_image& h = *image;
+  if (h.nu > 1 || h.nv > 1 || h.nw > 1)
+    throw fileError(file, "holds vector or multi-component data (dim[5..7] = " + std::to_string(h.nu) + ", " +
+                              std::to_string(h.nv) + ", " + std::to_string(h.nw) +
+                              "); only scalar 3D volumes are supported, extract one component first");
+  if (h.nt > 1)
+    throw fileError(file, "is a 4D series with " + std::to_string(h.nt) +
+                              " time points; only single 3D volumes are supported, extract one volume first");
+  const auto nativeType = scalarTypeOfNifti(h.datatype);
+  if (!nativeType) {
+    const char* name = nifti_datatype_to_string(h.datatype);
+    throw fileError(file, std::string("has NIfTI datatype ") + (name ? name : "?") + " (" +
+                              std::to_string(h.datatype) +
+                              "), which is not supported; use uint8/int8/uint16/int16/uint32/int32/float32/float64");
+  }
+  const std::array<std::int64_t, 3> dims{h.nx, h.ny, h.nz};
+  const std::size_t bytes = io::checkedVolumeBytes(file, dims, *nativeType);
+  if (h.nbyper != int(scalarTypeSize(*nativeType)) || std::uint64_t(h.nvox) != std::uint64_t(bytes / h.nbyper))
+    throw fileError(file, "inconsistent header (voxel count or bytes per voxel)");
+  const bool rescale = hasRescale(h);
+  if (rescale) io::checkedVolumeBytes(file, dims, ScalarType::f32);
+
+  // Does the file hold that many bytes? Exact for .nii; a bound for .nii.gz.
+  const bool compressed = io::toLower(path.extension().string()) == ".gz";
+  if (h.iname && file == h.iname) {
+    if (compressed)
+      io::requireCompressedCanHold(file, onDisk, bytes);
+    else
+      io::requireBytes(file, onDisk > std::uint64_t(h.iname_offset) ? onDisk - h.iname_offset : 0, bytes, "voxels");
+  }
+
+  // Now load the voxels (the library swaps them to host order) and check they all arrived.
+  if (nifti_image_load(image.get()) != 0 || !image->data)
+    throw fileError(file, "truncated or unreadable voxel data: the header declares " + std::to_string(bytes) +
+                              " bytes of voxels");
+  const auto* loaded = static_cast<const std::byte*>(image->data);
+  Volume volume;
+  volume.dims = dims;
+  const glm::dmat4 world = niftiWorldFromIndex(h);
+  io::setGeometryFromAxes(volume, glm::dmat3(world));
+  volume.origin = glm::dvec3(world[3]);
+  if (rescale) {
+    volume.type = ScalarType::f32;
+    volume.data = rescaleToFloat(loaded, *nativeType, bytes / h.nbyper, h.scl_slope, h.scl_inter);
+  } else {
+    volume.type = *nativeType;
+    volume.data.assign(loaded, loaded + bytes);
+  }
+  image.reset();  // frees the library's copy before the range pass
+  return io::finishVolume(std::move(volume), file);
+}
+
+}  // namespace voxray

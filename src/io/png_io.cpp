@@ -1,1 +1,58 @@
-// placeholder, filled in by the issue-2 work
+#include "io/png_io.h"
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <unistd.h>
+
+#include <stb_image.h>
+#include <stb_image_write.h>
+
+#include "core/error.h"
+
+namespace voxray {
+
+Rgba8Image readPng(const std::filesystem::path& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) throw fileError(path.string(), "no such file");
+  int w = 0, h = 0, channels = 0;
+  unsigned char* pixels = stbi_load(path.c_str(), &w, &h, &channels, 4);
+  if (!pixels) throw fileError(path.string(), std::string("cannot read image: ") + stbi_failure_reason());
+  Rgba8Image image;
+  image.width = w;
+  image.height = h;
+  image.rgba.assign(pixels, pixels + std::size_t(w) * std::size_t(h) * 4);
+  stbi_image_free(pixels);
+  return image;
+}
+
+namespace {
+void appendToFile(void* context, void* data, int size) {
+  std::FILE* f = static_cast<std::FILE*>(context);
+  if (std::fwrite(data, 1, std::size_t(size), f) != std::size_t(size)) std::clearerr(f), std::fputc(0, f);
+}
+}  // namespace
+
+void writePngAtomic(const std::filesystem::path& path, int width, int height, const std::vector<std::uint8_t>& rgba) {
+  std::filesystem::path dir = path.parent_path().empty() ? std::filesystem::path(".") : path.parent_path();
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec)) throw fileError(path.string(), "the output folder does not exist");
+  std::filesystem::path tmp = dir / ("." + path.filename().string() + ".tmp" + std::to_string(::getpid()));
+  std::FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) throw fileError(path.string(), std::string("cannot write: ") + std::strerror(errno));
+  int ok = stbi_write_png_to_func(appendToFile, f, width, height, 4, rgba.data(), width * 4);
+  bool flushed = std::fflush(f) == 0 && !std::ferror(f);
+  bool closed = std::fclose(f) == 0;
+  if (!ok || !flushed || !closed) {
+    std::filesystem::remove(tmp, ec);
+    throw fileError(path.string(), "writing the PNG failed (disk full?)");
+  }
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    throw fileError(path.string(), "cannot move the finished PNG into place: " + ec.message());
+  }
+}
+
+}  // namespace voxray

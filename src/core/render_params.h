@@ -1,0 +1,50 @@
+#pragma once
+// RenderParams: every number the ray marcher needs, resolved once from a Scene and a
+// Volume. Both renderers read this one block (the pattern of Open VKL's *Shared.h):
+// the CPU marcher directly, the GL renderer as a std140 uniform buffer mirrored field
+// by field in GLSL. Only vec4 / ivec4 / mat4 members, so the C++ layout is the std140
+// layout; scalars are packed into named vec4 slots.
+#include <glm/glm.hpp>
+
+#include "core/scene.h"
+#include "core/volume.h"
+
+namespace voxray {
+
+// Values of RenderParams::mode.x and .y (shared with the shaders).
+enum : int { kModeComposite = 0, kModeAccumulate, kModeMip, kModeMinip, kModeAverage, kModeIsosurface };
+enum : int { kInterpLinear = 0, kInterpNearest = 1 };
+
+struct alignas(16) RenderParams {
+  glm::mat4 indexFromWorld;    // world point -> voxel index
+  glm::mat4 worldFromIndex;
+  glm::mat4 gradientToWorld;   // inverse-transpose of the linear part: index gradient -> world gradient
+  glm::vec4 cameraPosition;    // xyz world; w: 0 perspective, 1 orthographic
+  glm::vec4 cameraForward;     // xyz unit; w: tan(fov/2)
+  glm::vec4 cameraRight;       // xyz unit; w: image aspect W/H
+  glm::vec4 cameraUp;          // xyz unit; w: ortho height (world)
+  glm::vec4 dims;              // xyz voxel counts; w: step Δ in world units
+  glm::vec4 background;        // RGBA
+  glm::vec4 march;             // x: early_exit  y: jitter (0/1)  z: accumulate weight  w: iso_value
+  glm::vec4 tfRange;           // x: lo  y: hi  z: 1/(hi-lo)  w: unit distance
+  glm::vec4 shadingTerms;      // x: ambient  y: diffuse  z: specular  w: shininess
+  glm::vec4 shadingControl;    // x: threshold  y: gradient_h (voxels)  z: headlight (0/1)  w: shading on (0/1)
+  glm::vec4 lightColor;        // rgb: light.color * light.intensity
+  glm::vec4 lightPosition;     // xyz world (used when not a headlight)
+  glm::ivec4 mode;             // x: render mode  y: interpolation  z: clip plane count  w: frame index
+  glm::ivec4 image;            // x: width  y: height  z: frames in total
+  glm::vec4 clipPlanes[kMaxClipPlanes];  // index space: kept where dot(plane, (i,j,k,1)) < 0
+};
+
+// Resolves defaults that depend on the volume (camera fit, ranges, unit distance)
+// and converts everything to the spaces the marcher works in.
+RenderParams makeRenderParams(const Scene& scene, const Volume& volume);
+
+// The camera the scene resolves to, in world coordinates (for `info` and the viewer).
+struct ResolvedCamera {
+  glm::dvec3 position, target, up;
+  double ortho_height;
+};
+ResolvedCamera resolveCamera(const Scene& scene, const Volume& volume);
+
+}  // namespace voxray

@@ -1,0 +1,42 @@
+#pragma once
+// The transfer function baked into one table, read by both renderers (the GL renderer
+// uploads the same numbers as a 1D texture), so they classify a value identically.
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "core/scene.h"
+
+namespace voxray {
+
+struct TransferTable {
+  static constexpr int kSize = 4096;
+  // Entry i holds the straight (not premultiplied) colour and the alpha of
+  // value lo + i * (hi - lo) / (kSize - 1); values in between interpolate linearly,
+  // values outside [lo, hi] take the end entries.
+  std::vector<glm::vec4> rgba;
+  float lo = 0.0f, hi = 1.0f;
+
+  glm::vec4 lookup(float value) const {
+    float x = (value - lo) * (float(kSize - 1) / (hi - lo));
+    x = glm::clamp(x, 0.0f, float(kSize - 1));
+    int i = int(x);
+    if (i >= kSize - 1) return rgba[kSize - 1];
+    float f = x - float(i);
+    return rgba[i] + (rgba[i + 1] - rgba[i]) * f;
+  }
+};
+
+// The value range the TF spans: tf.range, or the data range (widened when the
+// data is constant, so that the table has a non-empty domain).
+glm::dvec2 transferRange(const TransferFunctionDesc& tf, glm::dvec2 data_range);
+
+// Bakes points, LUT or bands. A `preset` must have been replaced by its contents,
+// and `lut_pixels` filled, by the io layer before this is called.
+TransferTable bakeTransferFunction(const TransferFunctionDesc& tf, glm::dvec2 data_range);
+
+// The same table with each alpha corrected for a step of `step` world units,
+// alpha_step = 1 - (1 - alpha)^(step / unit_distance) (DESIGN.md §5).
+TransferTable opacityCorrected(const TransferTable& table, double step, double unit_distance);
+
+}  // namespace voxray

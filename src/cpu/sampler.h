@@ -1,0 +1,61 @@
+#pragma once
+// Reconstruction of the volume between voxel centres (DESIGN.md §5): trilinear or
+// nearest in index space, coordinates clamped to the border, values in data units.
+// Templated on the voxel type so that the per-sample loop reads native voxels
+// without a conversion pass or a virtual call.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include <glm/glm.hpp>
+
+#include "core/volume.h"
+
+namespace voxray {
+
+template <typename T>
+class VoxelSampler {
+ public:
+  explicit VoxelSampler(const Volume& volume)
+      : data_(volume.voxels<T>()),
+        nx_(int(volume.dims[0])),
+        ny_(int(volume.dims[1])),
+        nz_(int(volume.dims[2])),
+        stride_y_(std::int64_t(volume.dims[0])),
+        stride_z_(std::int64_t(volume.dims[0]) * volume.dims[1]),
+        max_(float(volume.dims[0] - 1), float(volume.dims[1] - 1), float(volume.dims[2] - 1)) {}
+
+  float voxel(int i, int j, int k) const { return float(data_[i + j * stride_y_ + k * stride_z_]); }
+
+  float nearest(glm::vec3 p) const {
+    p = glm::clamp(p, glm::vec3(0.0f), max_);
+    return voxel(int(p.x + 0.5f), int(p.y + 0.5f), int(p.z + 0.5f));
+  }
+
+  float trilinear(glm::vec3 p) const {
+    p = glm::clamp(p, glm::vec3(0.0f), max_);
+    int i = std::min(int(p.x), nx_ - 1), j = std::min(int(p.y), ny_ - 1), k = std::min(int(p.z), nz_ - 1);
+    float fx = p.x - float(i), fy = p.y - float(j), fz = p.z - float(k);
+    // Neighbour offsets, zero at the upper border so that the clamped sample reads
+    // the border voxel instead of walking off the array.
+    std::int64_t dx = i + 1 < nx_ ? 1 : 0, dy = j + 1 < ny_ ? stride_y_ : 0, dz = k + 1 < nz_ ? stride_z_ : 0;
+    const T* b = data_ + i + j * stride_y_ + k * stride_z_;
+    float c00 = lerp(float(b[0]), float(b[dx]), fx);
+    float c10 = lerp(float(b[dy]), float(b[dy + dx]), fx);
+    float c01 = lerp(float(b[dz]), float(b[dz + dx]), fx);
+    float c11 = lerp(float(b[dz + dy]), float(b[dz + dy + dx]), fx);
+    return lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz);
+  }
+
+  float sample(glm::vec3 p, bool nearest_neighbour) const { return nearest_neighbour ? nearest(p) : trilinear(p); }
+
+ private:
+  static float lerp(float a, float b, float t) { return a + (b - a) * t; }
+
+  const T* data_;
+  int nx_, ny_, nz_;
+  std::int64_t stride_y_, stride_z_;
+  glm::vec3 max_;
+};
+
+}  // namespace voxray
