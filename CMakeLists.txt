@@ -59,15 +59,31 @@ target_compile_definitions(voxray_io PUBLIC VOXRAY_PRESET_DIR="${CMAKE_CURRENT_S
 add_library(voxray_cpu STATIC src/cpu/cpu_renderer.cpp)
 target_link_libraries(voxray_cpu PUBLIC voxray_core PRIVATE TBB::tbb)
 
+# gl: the OpenGL 4.5 ray marcher and a headless EGL context (no ImGui, no windows).
+pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
+set(VOXRAY_SHADERS ${CMAKE_CURRENT_SOURCE_DIR}/src/gl/shaders/fullscreen.vert
+                   ${CMAKE_CURRENT_SOURCE_DIR}/src/gl/shaders/raymarch.frag)
+string(JOIN "," VOXRAY_SHADER_LIST ${VOXRAY_SHADERS})  # one argument: ';' would split it
+add_custom_command(
+  OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/generated/gl/shaders.h
+  COMMAND ${CMAKE_COMMAND} -DOUTPUT=${CMAKE_CURRENT_BINARY_DIR}/generated/gl/shaders.h
+          -DSOURCES=${VOXRAY_SHADER_LIST} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/EmbedShaders.cmake
+  DEPENDS ${VOXRAY_SHADERS} ${CMAKE_CURRENT_SOURCE_DIR}/cmake/EmbedShaders.cmake
+  COMMENT "Embedding GLSL shaders")
+add_library(voxray_gl STATIC src/gl/egl_context.cpp src/gl/gl_renderer.cpp
+                             ${CMAKE_CURRENT_BINARY_DIR}/generated/gl/shaders.h)
+target_include_directories(voxray_gl PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
+target_link_libraries(voxray_gl PUBLIC voxray_core PRIVATE PkgConfig::EPOXY)
+
 # cli: the voxray executable.
 add_executable(voxray src/cli/main.cpp)
-target_link_libraries(voxray PRIVATE voxray_io voxray_cpu CLI11::CLI11)
+target_link_libraries(voxray PRIVATE voxray_io voxray_cpu voxray_gl CLI11::CLI11)
 
 enable_testing()
 find_package(GTest REQUIRED)
 file(GLOB VOXRAY_TEST_SOURCES CONFIGURE_DEPENDS tests/*.cpp)
 add_executable(voxray_tests ${VOXRAY_TEST_SOURCES})
-target_link_libraries(voxray_tests PRIVATE voxray_io voxray_cpu GTest::gtest_main TBB::tbb)
+target_link_libraries(voxray_tests PRIVATE voxray_io voxray_cpu voxray_gl GTest::gtest_main TBB::tbb)
 target_compile_definitions(voxray_tests PRIVATE
   VOXRAY_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
   VOXRAY_SHARED_DATA="${CMAKE_CURRENT_SOURCE_DIR}/../shared/data"

@@ -394,3 +394,29 @@ TEST(Render, CameraInsideTheVolumeSeesOnlyWhatIsAhead) {
   EXPECT_GT(ahead, 0.88f);
   EXPECT_LT(ahead, 0.97f);
 }
+
+TEST(Render, DefaultCameraFitsTheWholeVolume) {
+  Volume v = proceduralVolume({30, 20, 10}, [](int, int, int) { return 1.0f; }, {1.0, 1.0, 3.0});
+  Scene s = constantOpacityScene(1.0);
+  s.image.width = 80;
+  s.image.height = 60;
+  auto covered = [&](const Scene& sc) {
+    Image img = render(v, sc);
+    int border = 0, inside = 0;
+    for (int y = 0; y < img.height; ++y)
+      for (int x = 0; x < img.width; ++x) {
+        bool on_edge = x == 0 || y == 0 || x == img.width - 1 || y == img.height - 1;
+        (on_edge ? border : inside) += img.at(x, y).a > 0.5f;
+      }
+    return glm::ivec2(border, inside);
+  };
+  for (Projection projection : {Projection::perspective, Projection::orthographic}) {
+    s.camera.projection = projection;
+    glm::ivec2 c = covered(s);
+    EXPECT_EQ(c.x, 0) << "the volume touches the image border";
+    EXPECT_GT(c.y, 80 * 60 / 5) << "the volume is too small in the picture";
+  }
+  // A view straight down z with no up vector still has a valid frame.
+  s.camera.position = glm::dvec3(14.5, 9.5, 200.0);
+  EXPECT_GT(covered(s).y, 100);
+}

@@ -41,6 +41,11 @@ RenderParams makeRenderParams(const Scene& scene, const Volume& volume) {
   if (glm::length(forward) == 0) throw Error("scene key 'camera.target' equals camera.position; the view has no direction");
   forward = glm::normalize(forward);
   glm::dvec3 right = glm::cross(forward, cam.up);
+  if (glm::length(right) < 1e-9 && !scene.camera.up) {
+    // The default up (+z) is parallel to a view the user chose along z: take +y instead.
+    cam.up = glm::dvec3(0, 1, 0);
+    right = glm::cross(forward, cam.up);
+  }
   if (glm::length(right) < 1e-9)
     throw Error("scene key 'camera.up' is parallel to the view direction; pick another up vector");
   right = glm::normalize(right);

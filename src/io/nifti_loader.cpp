@@ -1,8 +1,11 @@
 // NIfTI-1 and NIfTI-2 (.nii, .nii.gz) through the nifti2 library. The header is read
 // and checked first (shape, type, sizes against the file); only then are the voxels loaded.
 #include <nifti2_io.h>
+#include <zlib.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstring>
 #include <span>
 #include <memory>
@@ -39,6 +42,12 @@ std::optional<ScalarType> scalarTypeOfNifti(int datatype) {
     case DT_FLOAT64: return ScalarType::f64;
     default: return std::nullopt;
   }
+}
+
+Error unsupportedType(const std::string& file, int datatype) {
+  const char* name = nifti_datatype_to_string(datatype);
+  return fileError(file, std::string("has NIfTI datatype ") + (name ? name : "?") + " (" + std::to_string(datatype) +
+                             "), which is not supported; use uint8/int8/uint16/int16/uint32/int32/float32/float64");
 }
 
 // World from index, following the NIfTI rules: the sform when its code is set, else the
@@ -83,37 +92,61 @@ std::vector<std::byte> rescaleToFloat(const std::byte* native, ScalarType type, 
   return out;
 }
 
-// The library silently turns a dim < 1 into 1, which would hide a corrupt header; so the
-// stored dims are checked from the raw header (in file byte order, hence the swap).
-void checkStoredDims(const std::string& file) {
-  int version = 0;
-  void* raw = nifti_read_header(file.c_str(), &version, /*check=*/0);
-  if (!raw) return;  // nifti_image_read has already accepted it; nothing more to learn
-  std::array<std::int64_t, 4> dim{};
-  if (version == 1) {
-    nifti_1_header h;
-    std::memcpy(&h, raw, sizeof h);
-    const bool swapped = h.sizeof_hdr != 348;
-    for (int i = 0; i < 4; ++i) {
-      std::int16_t d = h.dim[i];
-      if (swapped) io::swapBytes(std::as_writable_bytes(std::span(&d, 1)), sizeof d);
-      dim[i] = d;
-    }
-  } else if (version == 2) {
-    nifti_2_header h;
-    std::memcpy(&h, raw, sizeof h);
-    const bool swapped = h.sizeof_hdr != 540;
-    for (int i = 0; i < 4; ++i) {
-      std::int64_t d = h.dim[i];
-      if (swapped) io::swapBytes(std::as_writable_bytes(std::span(&d, 1)), sizeof d);
-      dim[i] = d;
-    }
+// What the raw header says, read with zlib (which reads plain files as they are) before
+// the library sees the file: the library prints to stderr, whatever its debug level, when
+// dim[0] or the datatype is bad, and it silently turns a dim < 1 into 1.
+struct RawNiftiHeader {
+  std::array<std::int64_t, 8> dim{};
+  int datatype = 0;
+};
+
+template <typename T>
+T readField(const unsigned char* header, std::size_t offset, bool swapped) {
+  T value;
+  std::memcpy(&value, header + offset, sizeof value);
+  if (swapped) io::swapBytes(std::as_writable_bytes(std::span(&value, 1)), sizeof value);
+  return value;
+}
+
+RawNiftiHeader readRawHeader(const std::string& file) {
+  unsigned char header[sizeof(nifti_2_header)] = {};
+  gzFile stream = gzopen(file.c_str(), "rb");
+  if (!stream) throw fileError(file, "cannot open for reading");
+  const int got = gzread(stream, header, sizeof header);
+  gzclose(stream);
+  if (got < int(sizeof(nifti_1_header)))
+    throw fileError(file, "too short for a NIfTI header (" + std::to_string(std::max(got, 0)) + " bytes)");
+
+  std::int32_t size = readField<std::int32_t>(header, 0, false);
+  const std::int32_t swappedSize = readField<std::int32_t>(header, 0, true);
+  const bool swapped = size != 348 && size != 540 && (swappedSize == 348 || swappedSize == 540);
+  if (swapped) size = swappedSize;
+  RawNiftiHeader raw;
+  if (size == 348) {
+    const char* magic = reinterpret_cast<const char*>(header + offsetof(nifti_1_header, magic));
+    if (std::memcmp(magic, "n+1", 4) != 0 && std::memcmp(magic, "ni1", 4) != 0)
+      throw fileError(file, "not a NIfTI-1 file (bad magic; plain ANALYZE 7.5 is not supported)");
+    for (int i = 0; i < 8; ++i)
+      raw.dim[i] = readField<std::int16_t>(header, offsetof(nifti_1_header, dim) + 2 * i, swapped);
+    raw.datatype = readField<std::int16_t>(header, offsetof(nifti_1_header, datatype), swapped);
+  } else if (size == 540) {
+    if (got < int(sizeof(nifti_2_header))) throw fileError(file, "too short for a NIfTI-2 header");
+    const char* magic = reinterpret_cast<const char*>(header + offsetof(nifti_2_header, magic));
+    if (std::memcmp(magic, "n+2", 4) != 0 && std::memcmp(magic, "ni2", 4) != 0)
+      throw fileError(file, "not a NIfTI-2 file (bad magic)");
+    for (int i = 0; i < 8; ++i)
+      raw.dim[i] = readField<std::int64_t>(header, offsetof(nifti_2_header, dim) + 8 * i, swapped);
+    raw.datatype = readField<std::int16_t>(header, offsetof(nifti_2_header, datatype), swapped);
+  } else {
+    throw fileError(file, "not a NIfTI-1/NIfTI-2 file (is it a .nii or .nii.gz?)");
   }
-  free(raw);
-  for (int axis = 1; axis <= 3 && axis <= dim[0]; ++axis)
-    if (dim[axis] <= 0)
-      throw fileError(file, "dimension " + std::to_string(axis) + " is " + std::to_string(dim[axis]) +
+  if (raw.dim[0] < 1 || raw.dim[0] > 7)
+    throw fileError(file, "corrupt header: dim[0] is " + std::to_string(raw.dim[0]) + ", must be 1..7");
+  for (int axis = 1; axis <= raw.dim[0]; ++axis)
+    if (raw.dim[axis] <= 0)
+      throw fileError(file, "dimension " + std::to_string(axis) + " is " + std::to_string(raw.dim[axis]) +
                                 "; dimensions must be positive (corrupt header?)");
+  return raw;
 }
 
 }  // namespace
@@ -123,9 +156,11 @@ Volume loadNifti(const std::filesystem::path& path) {
   const std::uint64_t onDisk = io::fileSize(path);
   silenceNiftiLibrary();
 
+  const RawNiftiHeader raw = readRawHeader(file);
+  if (!scalarTypeOfNifti(raw.datatype)) throw unsupportedType(file, raw.datatype);
+
   NiftiImagePtr image(nifti_image_read(file.c_str(), /*read_data=*/0));
   if (!image) throw fileError(file, "not a readable NIfTI-1/NIfTI-2 header (is the file a .nii or .nii.gz?)");
-  checkStoredDims(file);
 
   // Shape: 3D scalar only.
   const nifti_image& h = *image;
@@ -137,12 +172,7 @@ Volume loadNifti(const std::filesystem::path& path) {
     throw fileError(file, "is a 4D series with " + std::to_string(h.nt) +
                               " time points; only single 3D volumes are supported, extract one volume first");
   const auto nativeType = scalarTypeOfNifti(h.datatype);
-  if (!nativeType) {
-    const char* name = nifti_datatype_to_string(h.datatype);
-    throw fileError(file, std::string("has NIfTI datatype ") + (name ? name : "?") + " (" +
-                              std::to_string(h.datatype) +
-                              "), which is not supported; use uint8/int8/uint16/int16/uint32/int32/float32/float64");
-  }
+  if (!nativeType) throw unsupportedType(file, h.datatype);
   const std::array<std::int64_t, 3> dims{h.nx, h.ny, h.nz};
   const std::size_t bytes = io::checkedVolumeBytes(file, dims, *nativeType);
   if (h.nbyper != int(scalarTypeSize(*nativeType)) || std::uint64_t(h.nvox) != std::uint64_t(bytes / h.nbyper))

@@ -1,0 +1,276 @@
+#include "gl/gl_renderer.h"
+
+#include <chrono>
+#include <string>
+#include <vector>
+
+#include <epoxy/gl.h>
+
+#include "core/blue_noise.h"
+#include "core/error.h"
+#include "gl/shaders.h"
+
+namespace voxray {
+
+namespace {
+
+GLuint compileShader(GLenum kind, const char* source, const char* name) {
+  GLuint shader = glCreateShader(kind);
+  glShaderSource(shader, 1, &source, nullptr);
+  glCompileShader(shader);
+  GLint ok = 0;
+  glGetShaderiv(shader, GL_COMPILE_STATUS, &ok);
+  if (!ok) {
+    char log[4096];
+    glGetShaderInfoLog(shader, sizeof log, nullptr, log);
+    glDeleteShader(shader);
+    std::string text(log);
+    for (char& c : text)
+      if (c == '\n') c = ' ';
+    throw Error(std::string("OpenGL: shader ") + name + " does not compile: " + text);
+  }
+  return shader;
+}
+
+GLuint linkProgram(const char* vertex, const char* fragment) {
+  GLuint vs = compileShader(GL_VERTEX_SHADER, vertex, "fullscreen.vert");
+  GLuint fs = compileShader(GL_FRAGMENT_SHADER, fragment, "raymarch.frag");
+  GLuint program = glCreateProgram();
+  glAttachShader(program, vs);
+  glAttachShader(program, fs);
+  glLinkProgram(program);
+  glDeleteShader(vs);
+  glDeleteShader(fs);
+  GLint ok = 0;
+  glGetProgramiv(program, GL_LINK_STATUS, &ok);
+  if (!ok) {
+    char log[4096];
+    glGetProgramInfoLog(program, sizeof log, nullptr, log);
+    glDeleteProgram(program);
+    throw Error(std::string("OpenGL: the ray-marching program does not link: ") + log);
+  }
+  return program;
+}
+
+// How a voxel type is stored on the GPU: a normalized 8/16-bit format where it fits
+// (signed data shifted to unsigned so that every value, -32768 included, is exact),
+// 32-bit float otherwise. data = texel * scale + offset.
+struct TextureFormat {
+  GLenum internal_format, format, type;
+  float scale, offset;
+};
+
+TextureFormat textureFormatOf(ScalarType type) {
+  switch (type) {
+    case ScalarType::u8: return {GL_R8, GL_RED, GL_UNSIGNED_BYTE, 255.0f, 0.0f};
+    case ScalarType::i8: return {GL_R8, GL_RED, GL_UNSIGNED_BYTE, 255.0f, -128.0f};
+    case ScalarType::u16: return {GL_R16, GL_RED, GL_UNSIGNED_SHORT, 65535.0f, 0.0f};
+    case ScalarType::i16: return {GL_R16, GL_RED, GL_UNSIGNED_SHORT, 65535.0f, -32768.0f};
+    default: return {GL_R32F, GL_RED, GL_FLOAT, 1.0f, 0.0f};
+  }
+}
+
+// The voxels as the texture format wants them; empty when they can be uploaded as they are.
+std::vector<std::byte> convertForUpload(const Volume& v) {
+  std::vector<std::byte> out;
+  std::size_t n = std::size_t(v.voxelCount());
+  if (v.type == ScalarType::i8) {
+    out.resize(n);
+    auto* dst = reinterpret_cast<std::uint8_t*>(out.data());
+    const auto* src = v.voxels<std::int8_t>();
+    for (std::size_t i = 0; i < n; ++i) dst[i] = std::uint8_t(int(src[i]) + 128);
+  } else if (v.type == ScalarType::i16) {
+    out.resize(n * 2);
+    auto* dst = reinterpret_cast<std::uint16_t*>(out.data());
+    const auto* src = v.voxels<std::int16_t>();
+    for (std::size_t i = 0; i < n; ++i) dst[i] = std::uint16_t(int(src[i]) + 32768);
+  } else if (v.type == ScalarType::u32 || v.type == ScalarType::i32 || v.type == ScalarType::f64) {
+    out.resize(n * 4);
+    auto* dst = reinterpret_cast<float*>(out.data());
+    visitScalarType(v.type, [&](auto tag) {
+      using T = decltype(tag);
+      const T* src = v.voxels<T>();
+      for (std::size_t i = 0; i < n; ++i) dst[i] = float(src[i]);
+    });
+  }
+  return out;
+}
+
+GLuint makeTransferTexture() {
+  GLuint tex = 0;
+  glCreateTextures(GL_TEXTURE_1D, 1, &tex);
+  glTextureStorage1D(tex, 1, GL_RGBA32F, TransferTable::kSize);
+  glTextureParameteri(tex, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+  glTextureParameteri(tex, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+  glTextureParameteri(tex, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+  return tex;
+}
+
+}  // namespace
+
+struct GlRenderer::State {
+  GLuint program = 0, vao = 0, params_buffer = 0, sample_buffer = 0;
+  GLuint volume = 0, tf = 0, tf_step = 0, noise = 0;
+  GLuint framebuffer = 0, color = 0;
+  int width = 0, height = 0, frames = 0;
+  TextureFormat format{};
+  GLint frame_location = -1, scale_location = -1, offset_location = -1;
+};
+
+GlRenderer::GlRenderer() : state_(std::make_unique<State>()) {
+  State& s = *state_;
+  if (epoxy_gl_version() < 45) throw Error("OpenGL: version 4.5 is required, the context has " +
+                                           std::to_string(epoxy_gl_version() / 10) + "." +
+                                           std::to_string(epoxy_gl_version() % 10));
+  s.program = linkProgram(shaders::fullscreen_vert, shaders::raymarch_frag);
+  s.frame_location = glGetUniformLocation(s.program, "u_frame");
+  s.scale_location = glGetUniformLocation(s.program, "u_valueScale");
+  s.offset_location = glGetUniformLocation(s.program, "u_valueOffset");
+  glCreateVertexArrays(1, &s.vao);
+  glCreateBuffers(1, &s.params_buffer);
+  glNamedBufferStorage(s.params_buffer, sizeof(RenderParams), nullptr, GL_DYNAMIC_STORAGE_BIT);
+  s.tf = makeTransferTexture();
+  s.tf_step = makeTransferTexture();
+  glCreateTextures(GL_TEXTURE_2D, 1, &s.noise);
+  glTextureStorage2D(s.noise, 1, GL_R32F, kBlueNoiseSize, kBlueNoiseSize);
+  glTextureSubImage2D(s.noise, 0, 0, 0, kBlueNoiseSize, kBlueNoiseSize, GL_RED, GL_FLOAT, blueNoise().data());
+}
+
+GlRenderer::~GlRenderer() {
+  State& s = *state_;
+  GLuint textures[] = {s.volume, s.tf, s.tf_step, s.noise, s.color};
+  glDeleteTextures(5, textures);
+  GLuint buffers[] = {s.params_buffer, s.sample_buffer};
+  glDeleteBuffers(2, buffers);
+  glDeleteFramebuffers(1, &s.framebuffer);
+  glDeleteVertexArrays(1, &s.vao);
+  glDeleteProgram(s.program);
+}
+
+void GlRenderer::setVolume(const Volume& volume) {
+  State& s = *state_;
+  GLint max_size = 0;
+  glGetIntegerv(GL_MAX_3D_TEXTURE_SIZE, &max_size);
+  for (int a = 0; a < 3; ++a)
+    if (volume.dims[a] > max_size)
+      throw fileError(volume.source, "is " + std::to_string(volume.dims[a]) + " voxels along axis " + std::to_string(a) +
+                                         "; this OpenGL allows at most " + std::to_string(max_size) +
+                                         " (use --renderer cpu)");
+  TextureFormat format = textureFormatOf(volume.type);
+  std::vector<std::byte> converted = convertForUpload(volume);
+  const void* pixels = converted.empty() ? volume.data.data() : converted.data();
+  while (glGetError() != GL_NO_ERROR) {
+  }
+  GLuint tex = 0;
+  glCreateTextures(GL_TEXTURE_3D, 1, &tex);
+  glTextureStorage3D(tex, 1, format.internal_format, GLsizei(volume.dims[0]), GLsizei(volume.dims[1]),
+                     GLsizei(volume.dims[2]));
+  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  glTextureSubImage3D(tex, 0, 0, 0, 0, GLsizei(volume.dims[0]), GLsizei(volume.dims[1]), GLsizei(volume.dims[2]),
+                      format.format, format.type, pixels);
+  GLenum error = glGetError();
+  if (error != GL_NO_ERROR) {
+    glDeleteTextures(1, &tex);
+    throw fileError(volume.source, error == GL_OUT_OF_MEMORY
+                                       ? "does not fit in GPU memory (use --renderer cpu)"
+                                       : "cannot be uploaded as a 3D texture (GL error " + std::to_string(error) + ")");
+  }
+  // The shader reconstructs values itself from texelFetch (see raymarch.frag).
+  glTextureParameteri(tex, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+  glTextureParameteri(tex, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+  glDeleteTextures(1, &s.volume);
+  s.volume = tex;
+  s.format = format;
+}
+
+void GlRenderer::setTransferFunction(const TransferTable& table, const RenderParams& params) {
+  State& s = *state_;
+  TransferTable corrected = opacityCorrected(table, params.dims.w, params.tfRange.w);
+  glTextureSubImage1D(s.tf, 0, 0, TransferTable::kSize, GL_RGBA, GL_FLOAT, table.rgba.data());
+  glTextureSubImage1D(s.tf_step, 0, 0, TransferTable::kSize, GL_RGBA, GL_FLOAT, corrected.rgba.data());
+}
+
+void GlRenderer::clearAccumulation(int width, int height) {
+  State& s = *state_;
+  if (width != s.width || height != s.height || !s.framebuffer) {
+    GLint max_size = 0;
+    glGetIntegerv(GL_MAX_TEXTURE_SIZE, &max_size);
+    if (width > max_size || height > max_size)
+      throw Error("OpenGL: an image of " + std::to_string(width) + "x" + std::to_string(height) +
+                  " exceeds this OpenGL's limit of " + std::to_string(max_size));
+    glDeleteFramebuffers(1, &s.framebuffer);
+    glDeleteTextures(1, &s.color);
+    glDeleteBuffers(1, &s.sample_buffer);
+    glCreateTextures(GL_TEXTURE_2D, 1, &s.color);
+    glTextureStorage2D(s.color, 1, GL_RGBA32F, width, height);
+    glCreateFramebuffers(1, &s.framebuffer);
+    glNamedFramebufferTexture(s.framebuffer, GL_COLOR_ATTACHMENT0, s.color, 0);
+    glCreateBuffers(1, &s.sample_buffer);
+    glNamedBufferStorage(s.sample_buffer, GLsizeiptr(width) * height * sizeof(GLuint), nullptr,
+                         GL_DYNAMIC_STORAGE_BIT | GL_MAP_READ_BIT);
+    s.width = width;
+    s.height = height;
+  }
+  const float zero[4] = {0, 0, 0, 0};
+  glClearNamedFramebufferfv(s.framebuffer, GL_COLOR, 0, zero);
+  const GLuint zero_count = 0;
+  glClearNamedBufferData(s.sample_buffer, GL_R32UI, GL_RED_INTEGER, GL_UNSIGNED_INT, &zero_count);
+  s.frames = 0;
+}
+
+void GlRenderer::addFrame(const RenderParams& params, int frame) {
+  State& s = *state_;
+  VOXRAY_CHECK(s.volume != 0 && s.framebuffer != 0);
+  VOXRAY_CHECK(params.image.x == s.width && params.image.y == s.height);
+  glNamedBufferSubData(s.params_buffer, 0, sizeof(RenderParams), &params);
+
+  glBindFramebuffer(GL_FRAMEBUFFER, s.framebuffer);
+  glViewport(0, 0, s.width, s.height);
+  glDisable(GL_DEPTH_TEST);
+  glEnable(GL_BLEND);
+  glBlendFunc(GL_ONE, GL_ONE);  // frames add up; the mean is taken when reading
+  glUseProgram(s.program);
+  glUniform1i(s.frame_location, frame);
+  glUniform1f(s.scale_location, s.format.scale);
+  glUniform1f(s.offset_location, s.format.offset);
+  glBindBufferBase(GL_UNIFORM_BUFFER, 0, s.params_buffer);
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, s.sample_buffer);
+  glBindTextureUnit(0, s.volume);
+  glBindTextureUnit(1, s.tf);
+  glBindTextureUnit(2, s.tf_step);
+  glBindTextureUnit(3, s.noise);
+  glBindVertexArray(s.vao);
+  glDrawArrays(GL_TRIANGLES, 0, 3);
+  glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+  glDisable(GL_BLEND);
+  glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  ++s.frames;
+}
+
+int GlRenderer::accumulatedFrames() const { return state_->frames; }
+unsigned GlRenderer::accumulationTexture() const { return state_->color; }
+
+Image GlRenderer::render(const RenderParams& params, GlStats* stats) {
+  State& s = *state_;
+  auto start = std::chrono::steady_clock::now();
+  const int frames = params.march.y != 0.0f ? std::max(1, params.image.z) : 1;
+  clearAccumulation(params.image.x, params.image.y);
+  for (int f = 0; f < frames; ++f) addFrame(params, f);
+  Image image(s.width, s.height);
+  std::vector<glm::vec4> rows(image.pixels.size());
+  glGetTextureImage(s.color, 0, GL_RGBA, GL_FLOAT, GLsizei(rows.size() * sizeof(glm::vec4)), rows.data());
+  std::vector<GLuint> counts(std::size_t(s.width) * s.height);
+  glGetNamedBufferSubData(s.sample_buffer, 0, GLsizeiptr(counts.size() * sizeof(GLuint)), counts.data());
+  GLenum error = glGetError();
+  if (error != GL_NO_ERROR) throw Error("OpenGL: rendering failed (GL error " + std::to_string(error) + ")");
+  for (int y = 0; y < s.height; ++y)  // GL rows run bottom-up; ours top-down
+    for (int x = 0; x < s.width; ++x) image.at(x, y) = rows[std::size_t(s.height - 1 - y) * s.width + x] / float(frames);
+  if (stats) {
+    stats->ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    stats->samples = 0;
+    for (GLuint c : counts) stats->samples += c;
+  }
+  return image;
+}
+
+}  // namespace voxray

@@ -1,0 +1,268 @@
+#version 450 core
+// voxray ray marcher: DESIGN.md §5, the same contract as src/cpu/cpu_renderer.cpp.
+//
+// What this shader relies on (keep in step with the CPU marcher):
+//  - RenderParamsBlock mirrors core/render_params.h field by field (std140: only
+//    vec4 / ivec4 / mat4 members).
+//  - Ray: pixel (x, y) with row 0 at the top; perspective or orthographic as in §5.
+//    The ray is moved to index space; t stays in world units.
+//  - Interval [t0, t1]: the box [-0.5, n-0.5]^3 intersected with every clip
+//    half-space dot(plane, (i,j,k,1)) < 0, with t >= 0. Clipped space is skipped.
+//  - Samples at t0 + (k + j)·Δ below t1; j = 0.5 without jitter, else the blue-noise
+//    value of (x mod 64, y mod 64) shifted by frame·0.618... (fract).
+//  - Values: trilinear / nearest in index space from texel fetches, clamped to the
+//    border, mapped to data units by u_valueScale / u_valueOffset.
+//  - TF: 4096-entry tables over [lo, hi], entry i at lo + i (hi-lo)/4095;
+//    u_tfStep holds the alpha corrected for Δ (composite), u_tf the raw one.
+layout(std140, binding = 0) uniform RenderParamsBlock {
+  mat4 indexFromWorld;
+  mat4 worldFromIndex;
+  mat4 gradientToWorld;
+  vec4 cameraPosition;
+  vec4 cameraForward;
+  vec4 cameraRight;
+  vec4 cameraUp;
+  vec4 dims;
+  vec4 background;
+  vec4 march;
+  vec4 tfRange;
+  vec4 shadingTerms;
+  vec4 shadingControl;
+  vec4 lightColor;
+  vec4 lightPosition;
+  ivec4 mode;
+  ivec4 image;
+  vec4 clipPlanes[64];
+} P;
+
+layout(std430, binding = 1) buffer SampleCounts { uint sampleCounts[]; };
+
+layout(binding = 0) uniform sampler3D u_volume;
+layout(binding = 1) uniform sampler1D u_tf;
+layout(binding = 2) uniform sampler1D u_tfStep;
+layout(binding = 3) uniform sampler2D u_noise;
+uniform float u_valueScale;
+uniform float u_valueOffset;
+uniform int u_frame;
+
+layout(location = 0) out vec4 o_color;
+
+const int kModeComposite = 0, kModeAccumulate = 1, kModeMip = 2, kModeMinip = 3, kModeAverage = 4,
+          kModeIsosurface = 5;
+const int kBisectionSteps = 10;
+const int kTfSize = 4096;
+
+vec3 g_origin, g_dir, g_worldOrigin, g_worldDir;
+float g_t0, g_t1;
+uint g_samples = 0u;
+
+float voxel(ivec3 i) { return texelFetch(u_volume, i, 0).r; }
+
+// Trilinear (or nearest) reconstruction written out from texel fetches, with the CPU
+// marcher's arithmetic: hardware filtering keeps as few as 8 bits of the weights
+// (llvmpipe, most GPUs), which moves isosurfaces by up to 1/256 voxel and is visible.
+float value(vec3 p) {
+  vec3 pmax = P.dims.xyz - 1.0;
+  p = clamp(p, vec3(0.0), pmax);
+  if (P.mode.y == 1) return voxel(ivec3(p + 0.5)) * u_valueScale + u_valueOffset;
+  ivec3 i = min(ivec3(p), ivec3(pmax));
+  vec3 f = p - vec3(i);
+  ivec3 d = ivec3(lessThan(vec3(i + 1), P.dims.xyz));
+  float c00 = mix(voxel(i), voxel(i + ivec3(d.x, 0, 0)), f.x);
+  float c10 = mix(voxel(i + ivec3(0, d.y, 0)), voxel(i + ivec3(d.x, d.y, 0)), f.x);
+  float c01 = mix(voxel(i + ivec3(0, 0, d.z)), voxel(i + ivec3(d.x, 0, d.z)), f.x);
+  float c11 = mix(voxel(i + ivec3(0, d.y, d.z)), voxel(i + d), f.x);
+  return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z) * u_valueScale + u_valueOffset;
+}
+
+vec4 lookup(sampler1D table, float v) {
+  float u = clamp((v - P.tfRange.x) * P.tfRange.z, 0.0, 1.0);
+  return texture(table, (u * float(kTfSize - 1) + 0.5) / float(kTfSize));
+}
+
+void clipToPlane(vec4 plane, inout float t0, inout float t1) {
+  float f0 = dot(plane.xyz, g_origin) + plane.w;
+  float slope = dot(plane.xyz, g_dir);
+  if (slope == 0.0) {
+    if (!(f0 < 0.0)) t1 = -1.0;
+    return;
+  }
+  float t = -f0 / slope;
+  if (slope > 0.0) t1 = min(t1, t);
+  else t0 = max(t0, t);
+}
+
+void setupRay(int x, int y) {
+  float u = (float(x) + 0.5) / float(P.image.x) * 2.0 - 1.0;
+  float v = 1.0 - (float(y) + 0.5) / float(P.image.y) * 2.0;
+  vec3 forward = P.cameraForward.xyz, right = P.cameraRight.xyz, up = P.cameraUp.xyz;
+  vec3 origin = P.cameraPosition.xyz, direction;
+  if (P.cameraPosition.w == 0.0) {
+    float tanHalf = P.cameraForward.w, aspect = P.cameraRight.w;
+    direction = normalize(forward + u * tanHalf * aspect * right + v * tanHalf * up);
+  } else {
+    float h = P.cameraUp.w, aspect = P.cameraRight.w;
+    origin += u * (h * aspect * 0.5) * right + v * (h * 0.5) * up;
+    direction = forward;
+  }
+  g_worldOrigin = origin;
+  g_worldDir = direction;
+  g_origin = (P.indexFromWorld * vec4(origin, 1.0)).xyz;
+  g_dir = mat3(P.indexFromWorld) * direction;
+  float t0 = 0.0, t1 = 1.0 / 0.0;
+  for (int a = 0; a < 3; ++a) {
+    float lo = -0.5, hi = P.dims[a] - 0.5;
+    float o = g_origin[a], d = g_dir[a];
+    if (abs(d) < 1e-12) {
+      if (o < lo || o > hi) t1 = -1.0;
+      continue;
+    }
+    float ta = (lo - o) / d, tb = (hi - o) / d;
+    t0 = max(t0, min(ta, tb));
+    t1 = min(t1, max(ta, tb));
+  }
+  for (int k = 0; k < P.mode.z; ++k) clipToPlane(P.clipPlanes[k], t0, t1);
+  g_t0 = t0;
+  g_t1 = t1;
+}
+
+int sampleCount(float j) {
+  float n = ceil((g_t1 - g_t0) / P.dims.w - j);
+  return n > 0.0 ? int(min(n, 1e8)) : 0;
+}
+
+vec3 shade(vec3 color, vec3 p, float t) {
+  float h = P.shadingControl.y;
+  vec3 g = vec3(value(p + vec3(h, 0, 0)) - value(p - vec3(h, 0, 0)),
+                value(p + vec3(0, h, 0)) - value(p - vec3(0, h, 0)),
+                value(p + vec3(0, 0, h)) - value(p - vec3(0, 0, h)));
+  g = mat3(P.gradientToWorld) * (g / (2.0 * h));
+  float len = length(g);
+  vec3 n = len > 0.0 ? -g / len : vec3(0.0);
+  vec3 l = P.shadingControl.z != 0.0 ? -g_worldDir : normalize(P.lightPosition.xyz - (g_worldOrigin + t * g_worldDir));
+  vec3 hv = normalize(l - g_worldDir);
+  vec3 light = P.lightColor.rgb;
+  float diffuse = max(dot(n, l), 0.0);
+  float specular = P.shadingTerms.z > 0.0 ? pow(max(dot(n, hv), 0.0), P.shadingTerms.w) : 0.0;
+  return color * (P.shadingTerms.x + P.shadingTerms.y * diffuse) * light + P.shadingTerms.z * specular * light;
+}
+
+vec4 composite(float j) {
+  int n = sampleCount(j);
+  vec3 color = vec3(0.0);
+  float alpha = 0.0;
+  bool shading = P.shadingControl.w != 0.0;
+  int k = 0;
+  for (; k < n; ++k) {
+    float t = g_t0 + (float(k) + j) * P.dims.w;
+    vec3 pos = g_origin + t * g_dir;
+    float v = value(pos);
+    vec4 c = lookup(u_tfStep, v);
+    if (c.a <= 0.0) continue;
+    vec3 rgb = c.rgb;
+    if (shading && v >= P.shadingControl.x) rgb = shade(rgb, pos, t);
+    float w = (1.0 - alpha) * c.a;
+    color += w * rgb;
+    alpha += w;
+    if (alpha >= P.march.x) {
+      ++k;
+      break;
+    }
+  }
+  g_samples += uint(k);
+  return vec4(color, alpha);
+}
+
+vec4 accumulate(float j) {
+  int n = sampleCount(j);
+  float acc = 0.0;
+  int k = 0;
+  for (; k < n; ++k) {
+    float t = g_t0 + (float(k) + j) * P.dims.w;
+    float s = clamp((value(g_origin + t * g_dir) - P.tfRange.x) * P.tfRange.z, 0.0, 1.0);
+    acc += P.march.z * (1.0 - acc) * s;
+    if (acc >= P.march.x) {
+      ++k;
+      break;
+    }
+  }
+  g_samples += uint(k);
+  return vec4(acc);
+}
+
+vec4 reduce(float j) {
+  int n = sampleCount(j);
+  if (n == 0) return vec4(0.0);
+  float lo = 1.0 / 0.0, hi = -1.0 / 0.0, sum = 0.0;
+  for (int k = 0; k < n; ++k) {
+    float t = g_t0 + (float(k) + j) * P.dims.w;
+    float v = value(g_origin + t * g_dir);
+    lo = min(lo, v);
+    hi = max(hi, v);
+    sum += v;
+  }
+  g_samples += uint(n);
+  float v = P.mode.x == kModeMip ? hi : P.mode.x == kModeMinip ? lo : sum / float(n);
+  vec4 c = lookup(u_tf, v);
+  return vec4(c.rgb * c.a, c.a);
+}
+
+float bisect(float tBelow, float tAbove, float iso) {
+  for (int i = 0; i < kBisectionSteps; ++i) {
+    float mid = 0.5 * (tBelow + tAbove);
+    if (value(g_origin + mid * g_dir) >= iso) tAbove = mid;
+    else tBelow = mid;
+  }
+  return 0.5 * (tBelow + tAbove);
+}
+
+vec4 isosurface(float j) {
+  float iso = P.march.w;
+  float tPrev = g_t0;
+  int n = sampleCount(j);
+  float tHit = -1.0;
+  if (value(g_origin + tPrev * g_dir) >= iso) {
+    tHit = g_t0;
+  } else {
+    for (int k = 0; k < n; ++k) {
+      float t = g_t0 + (float(k) + j) * P.dims.w;
+      if (value(g_origin + t * g_dir) >= iso) {
+        g_samples += uint(k + 1);
+        tHit = bisect(tPrev, t, iso);
+        break;
+      }
+      tPrev = t;
+    }
+    if (tHit < 0.0) g_samples += uint(n);
+  }
+  if (tHit < 0.0) return vec4(0.0);
+  vec3 rgb = lookup(u_tf, iso).rgb;
+  if (P.shadingControl.w != 0.0) rgb = shade(rgb, g_origin + tHit * g_dir, tHit);
+  return vec4(rgb, 1.0);
+}
+
+void main() {
+  int x = int(gl_FragCoord.x);
+  int y = P.image.y - 1 - int(gl_FragCoord.y);  // GL rows run bottom-up
+  setupRay(x, y);
+  vec4 acc = vec4(0.0);
+  if (g_t0 < g_t1) {
+    float j = 0.5;
+    if (P.march.y != 0.0) {
+      j = texelFetch(u_noise, ivec2(x & 63, y & 63), 0).r + float(u_frame) * 0.61803398875;
+      j = j - floor(j);
+    }
+    switch (P.mode.x) {
+      case kModeComposite: acc = composite(j); break;
+      case kModeAccumulate: acc = accumulate(j); break;
+      case kModeMip:
+      case kModeMinip:
+      case kModeAverage: acc = reduce(j); break;
+      case kModeIsosurface: acc = isosurface(j); break;
+      default: break;
+    }
+  }
+  float rest = 1.0 - acc.a;
+  o_color = vec4(acc.rgb + rest * P.background.rgb, acc.a + rest * P.background.a);
+  sampleCounts[y * P.image.x + x] += g_samples;
+}

@@ -1,0 +1,174 @@
+// The OpenGL renderer against the CPU renderer and against closed-form answers,
+// through headless EGL (llvmpipe here and in CI; the GPU driver on a GPU machine).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "core/error.h"
+#include "gl/egl_context.h"
+#include "gl/gl_renderer.h"
+#include "io/load_volume.h"
+#include "io/scene_file.h"
+#include "test_support.h"
+
+using namespace voxray;
+using namespace voxray::test;
+
+namespace {
+
+// One context for the whole suite: creating one costs ~50 ms on llvmpipe.
+class Gl : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    try {
+      context_ = EglContext::createHeadless().release();
+      renderer_ = new GlRenderer();
+    } catch (const Error& e) {
+      skip_reason_ = e.what();
+    }
+  }
+  static void TearDownTestSuite() {
+    delete renderer_;
+    delete context_;
+    renderer_ = nullptr;
+    context_ = nullptr;
+  }
+  void SetUp() override {
+    if (!renderer_) GTEST_SKIP() << "no headless OpenGL 4.5: " << skip_reason_;
+  }
+  static Image renderGl(const Volume& v, const Scene& s) {
+    TransferTable table = bakeTransferFunction(s.tf, v.range);
+    RenderParams params = makeRenderParams(s, v);
+    renderer_->setVolume(v);
+    renderer_->setTransferFunction(table, params);
+    return renderer_->render(params);
+  }
+  static inline EglContext* context_ = nullptr;
+  static inline GlRenderer* renderer_ = nullptr;
+  static inline std::string skip_reason_;
+};
+
+Volume blob(ScalarType type) {
+  Volume f = proceduralVolume({40, 36, 30}, [](int i, int j, int k) {
+    double r2 = (i - 19.5) * (i - 19.5) + (j - 17.5) * (j - 17.5) * 1.3 + (k - 14.5) * (k - 14.5);
+    return float(200.0 * std::exp(-r2 / (2 * 9.0 * 9.0)) + 20.0 * std::sin(i * 0.7) * std::cos(k * 0.4));
+  });
+  if (type == ScalarType::f32) return f;
+  Volume v = makeVolume(f.dims, type, f.spacing);
+  visitScalarType(type, [&](auto tag) {
+    using T = decltype(tag);
+    for (std::int64_t n = 0; n < f.voxelCount(); ++n) {
+      double x = f.voxels<float>()[n];
+      if constexpr (std::is_signed_v<T>) x -= 60.0;  // negative values too
+      v.voxels<T>()[n] = T(std::lround(x));
+    }
+  });
+  computeRange(v);
+  v.source = "blob";
+  return v;
+}
+
+}  // namespace
+
+TEST_F(Gl, EveryModeMatchesTheCpu) {
+  Volume v = blob(ScalarType::f32);
+  for (RenderMode mode : {RenderMode::composite, RenderMode::accumulate, RenderMode::mip, RenderMode::minip,
+                          RenderMode::average, RenderMode::isosurface}) {
+    for (bool shading : {false, true}) {
+      Scene s;
+      s.render.mode = mode;
+      s.render.iso_value = 120.0;
+      s.shading.enabled = shading;
+      s.tf.color_points = {{-20, 0.1, 0.2, 0.9}, {100, 0.9, 0.3, 0.2}, {220, 1, 1, 0.8}};
+      s.tf.opacity_points = {{0, 0.0}, {220, 0.3}};
+      s.clip.planes = {{0.3, 1.0, 0.0, -0.8}};
+      s.image.width = 64;
+      s.image.height = 48;
+      auto cpu = toRgba8(render(v, s));
+      auto gl = toRgba8(renderGl(v, s));
+      EXPECT_GE(psnr(cpu, gl), 35.0) << renderModeName(mode) << (shading ? " shaded" : "");
+    }
+  }
+}
+
+TEST_F(Gl, EveryVoxelTypeMatchesTheCpu) {
+  for (ScalarType type : {ScalarType::u8, ScalarType::i8, ScalarType::u16, ScalarType::i16, ScalarType::u32,
+                          ScalarType::i32, ScalarType::f32, ScalarType::f64}) {
+    Volume v = blob(type);
+    Scene s;
+    s.render.mode = RenderMode::mip;
+    s.image.width = s.image.height = 40;
+    EXPECT_GE(psnr(toRgba8(render(v, s)), toRgba8(renderGl(v, s))), 40.0) << scalarTypeName(type);
+    s.render.mode = RenderMode::composite;
+    s.render.interpolation = Interpolation::nearest;
+    EXPECT_GE(psnr(toRgba8(render(v, s)), toRgba8(renderGl(v, s))), 40.0) << scalarTypeName(type) << " nearest";
+  }
+}
+
+TEST_F(Gl, BeerLambertThroughConstantBlock) {
+  Volume v = proceduralVolume({16, 8, 8}, [](int, int, int) { return 1.0f; });
+  Scene s;
+  s.tf.opacity_points = {{0.0, 0.05}, {2.0, 0.05}};
+  s.tf.unit_distance = 1.0;
+  s.render.jitter = false;
+  s.render.early_exit = 1.0;
+  s.image.background = {0, 0, 0, 0};
+  s.image.width = s.image.height = 9;
+  lookAlongAxis(s, v, 0, 6.0);
+  for (double step : {1.0, 0.5, 0.25}) {
+    s.render.step = step;
+    EXPECT_NEAR(renderGl(v, s).at(4, 4).a, 1.0 - std::pow(0.95, 16.0), 2e-4) << "step " << step;
+  }
+}
+
+TEST_F(Gl, ProgressiveFramesAndSampleCountsMatchTheCpu) {
+  Volume v = blob(ScalarType::u16);
+  Scene s;
+  s.render.frames = 4;
+  s.image.width = s.image.height = 32;
+  RenderParams params = makeRenderParams(s, v);
+  TransferTable table = bakeTransferFunction(s.tf, v.range);
+  RenderStats cpu_stats;
+  auto cpu = toRgba8(renderCpu(v, params, table, 0, &cpu_stats));
+  renderer_->setVolume(v);
+  renderer_->setTransferFunction(table, params);
+  GlStats gl_stats;
+  auto gl = toRgba8(renderer_->render(params, &gl_stats));
+  EXPECT_GE(psnr(cpu, gl), 40.0);
+  EXPECT_NEAR(double(gl_stats.samples), double(cpu_stats.samples), 0.001 * double(cpu_stats.samples));
+}
+
+TEST_F(Gl, ExampleScenesMatchTheCpu) {
+  for (const auto& entry : std::filesystem::directory_iterator(std::filesystem::path(VOXRAY_SOURCE_DIR) / "examples")) {
+    if (entry.path().extension() != ".json") continue;
+    Scene s = loadScene(entry.path(), {"image.width=96", "image.height=80"});
+    Volume v = loadVolume(s.volume.path, s.volume.raw);
+    resolveTransferFunction(s.tf);
+    double db = psnr(toRgba8(render(v, s)), toRgba8(renderGl(v, s)));
+    EXPECT_GE(db, 35.0) << entry.path().filename();
+    RecordProperty(entry.path().stem().string() + "_psnr", std::to_string(db));
+  }
+}
+
+TEST_F(Gl, OversizedVolumeIsRefusedAndThePreviousOneKept) {
+  Volume small = blob(ScalarType::u8);
+  Scene s;
+  s.render.mode = RenderMode::mip;
+  s.image.width = s.image.height = 24;
+  Image before = renderGl(small, s);
+  Volume huge;
+  huge.dims = {100000, 1, 1};
+  huge.type = ScalarType::u8;
+  huge.source = "huge.nrrd";
+  huge.data.resize(100000);
+  try {
+    renderer_->setVolume(huge);
+    FAIL() << "a 100000-voxel axis must be refused";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("huge.nrrd"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("at most"), std::string::npos);
+  }
+  RenderParams params = makeRenderParams(s, small);
+  EXPECT_EQ(toRgba8(renderer_->render(params)), toRgba8(before));
+}
