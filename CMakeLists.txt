@@ -75,9 +75,16 @@ add_library(voxray_gl STATIC src/gl/egl_context.cpp src/gl/gl_renderer.cpp
 target_include_directories(voxray_gl PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(voxray_gl PUBLIC voxray_core PRIVATE PkgConfig::EPOXY)
 
+# viewer: GLFW + Dear ImGui (Debian's libimgui.a holds the GLFW and OpenGL3 backends).
+pkg_check_modules(GLFW REQUIRED IMPORTED_TARGET glfw3)
+pkg_check_modules(IMGUI REQUIRED IMPORTED_TARGET imgui)
+file(GLOB VOXRAY_VIEWER_SOURCES CONFIGURE_DEPENDS src/viewer/*.cpp)
+add_library(voxray_viewer STATIC ${VOXRAY_VIEWER_SOURCES})
+target_link_libraries(voxray_viewer PUBLIC voxray_gl voxray_io voxray_core PRIVATE PkgConfig::GLFW PkgConfig::IMGUI PkgConfig::EPOXY)
+
 # cli: the voxray executable.
 add_executable(voxray src/cli/main.cpp)
-target_link_libraries(voxray PRIVATE voxray_io voxray_cpu voxray_gl CLI11::CLI11)
+target_link_libraries(voxray PRIVATE voxray_io voxray_cpu voxray_gl voxray_viewer CLI11::CLI11)
 
 enable_testing()
 find_package(GTest REQUIRED)

@@ -17,6 +17,7 @@
 #include "io/load_volume.h"
 #include "io/png_io.h"
 #include "io/scene_file.h"
+#include "viewer/viewer.h"
 
 using namespace voxray;
 using nlohmann::json;
@@ -133,6 +134,13 @@ int main(int argc, char** argv) {
   render->add_option("--threads", render_options.threads, "worker threads (default: all)")->check(CLI::Range(1, 1024));
   render->add_flag("--stats", render_options.stats, "print render statistics as one JSON line");
 
+  ViewerOptions viewer_options;
+  CLI::App* view = app.add_subcommand("view", "Open the interactive viewer");
+  view->add_option("INPUT", viewer_options.input, "volume file or folder, or a scene .json");
+  view->add_option("--screenshot", viewer_options.screenshot, "save the rendered image to this PNG, then quit");
+  view->add_option("--quit-after-frames", viewer_options.quit_after_frames, "frames to render before the screenshot")
+      ->check(CLI::Range(1, 100000));
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp&) {
@@ -147,6 +155,7 @@ int main(int argc, char** argv) {
   try {
     if (*info) return runInfo(info_input, info_json);
     if (*render) return runRender(render_options);
+    if (*view) return runViewer(viewer_options);
   } catch (const Error& e) {
     std::cerr << "voxray: error: " << e.what() << "\n";
     return kExitBadInput;

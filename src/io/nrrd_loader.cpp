@@ -10,6 +10,7 @@
 
 #include <cmath>
 #include <memory>
+#include <mutex>
 
 #include "core/error.h"
 #include "io/load_volume.h"
@@ -48,6 +49,12 @@ std::string takeTeemError() {
     if (!line.empty() && line != "trouble" && line.back() != ':') best = line;
   }
   return best.empty() ? io::oneLine(all) : best;
+}
+
+// teem's default verbosity (1) prints warnings such as "file not at EOF" to stderr.
+void silenceTeem() {
+  static std::once_flag once;
+  std::call_once(once, [] { nrrdStateVerboseIO = 0; });
 }
 
 std::optional<ScalarType> scalarTypeOfNrrd(int type) {
@@ -149,6 +156,7 @@ void checkDataFilesCanHold(const std::string& file, const std::filesystem::path&
 Volume loadNrrd(const std::filesystem::path& path) {
   const std::string file = path.string();
   io::fileSize(path);  // a clear "no such file" before teem's wording
+  silenceTeem();
 
   // Pass 1: the header only.
   NrrdPtr header(nrrdNew());
