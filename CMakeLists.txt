@@ -98,3 +98,7 @@ target_compile_definitions(voxray_tests PRIVATE
 add_dependencies(voxray_tests voxray)
 include(GoogleTest)
 gtest_discover_tests(voxray_tests DISCOVERY_TIMEOUT 60)
+
+# bench: repeated renders in one process (see bench/README.md).
+add_executable(voxray_bench bench/voxray_bench.cpp)
+target_link_libraries(voxray_bench PRIVATE voxray_io voxray_cpu voxray_gl CLI11::CLI11)

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 
 #include "core/error.h"
@@ -147,7 +148,7 @@ TEST_F(Gl, ExampleScenesMatchTheCpu) {
     resolveTransferFunction(s.tf);
     double db = psnr(toRgba8(render(v, s)), toRgba8(renderGl(v, s)));
     EXPECT_GE(db, 35.0) << entry.path().filename();
-    RecordProperty(entry.path().stem().string() + "_psnr", std::to_string(db));
+    std::printf("  GL vs CPU %-24s %6.1f dB\n", entry.path().stem().string().c_str(), db);
   }
 }
 

@@ -8,10 +8,12 @@
 
 #include <bit>
 #include <cmath>
+#include <cstddef>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <numbers>
 #include <string>
 #include <vector>
@@ -369,6 +371,16 @@ TEST(NrrdRoundTrip, RawWithSpaceDirectionsAndOrigin) {
   EXPECT_EQ(v.source, (dir / "v.nrrd").string());
 }
 
+TEST(NrrdRoundTrip, TrailingBytesAreIgnoredQuietly) {
+  TempDir dir;
+  writeFile(dir / "v.nrrd", concat(toBytes(nrrdHeader("short", "raw", "endian: little\n\n")),
+                                   concat(patternBytes<std::int16_t>(false), Bytes(64, 0))));
+  ::testing::internal::CaptureStderr();
+  Volume v = loadNrrd(dir / "v.nrrd");
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");  // teem warns "not at EOF" unless silenced
+  expectPattern(v, ScalarType::i16);
+}
+
 TEST(NrrdRoundTrip, GzipBigEndianFloat) {
   TempDir dir;
   std::string header = nrrdHeader("float", "gzip",
@@ -540,6 +552,42 @@ TEST(NiftiRoundTrip, ScaleSlopeConvertsToFloat) {
   o.inter = 0.0f;
   writeFile(dir / "w.nii", concat(niftiHeader(o), patternBytes<std::uint8_t>(false)));
   expectPattern(loadNifti(dir / "w.nii"), ScalarType::u8);
+}
+
+TEST(NiftiRoundTrip, NanIsKeptAndSkippedByTheRange) {
+  TempDir dir;
+  NiftiOptions o;
+  o.datatype = DT_FLOAT32;
+  o.bitpix = 32;
+  Bytes voxels = patternBytes<float>(false, 1.0);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::memcpy(voxels.data() + 4 * 7, &nan, 4);  // the library's own reader would make this 0
+  writeFile(dir / "v.nii", concat(niftiHeader(o), voxels));
+  Volume v = loadNifti(dir / "v.nii");
+  EXPECT_TRUE(std::isnan(v.voxels<float>()[7]));
+  EXPECT_EQ(v.range, glm::dvec2(1.0, patternValue(kVoxels - 1, 1.0)));
+}
+
+TEST(NiftiRoundTrip, BigEndianHeaderAndVoxels) {
+  TempDir dir;
+  NiftiOptions o;
+  o.pixdim[2] = 3.0f;
+  Bytes header = niftiHeader(o);
+  // Swap every field the header sets: sizeof_hdr, dim, datatype, bitpix, pixdim, vox_offset.
+  auto swapAt = [&](std::size_t offset, std::size_t size, int count) {
+    for (int n = 0; n < count; ++n)
+      std::reverse(header.begin() + std::ptrdiff_t(offset + n * size), header.begin() + std::ptrdiff_t(offset + (n + 1) * size));
+  };
+  swapAt(offsetof(nifti_1_header, sizeof_hdr), 4, 1);
+  swapAt(offsetof(nifti_1_header, dim), 2, 8);
+  swapAt(offsetof(nifti_1_header, datatype), 2, 1);
+  swapAt(offsetof(nifti_1_header, bitpix), 2, 1);
+  swapAt(offsetof(nifti_1_header, pixdim), 4, 8);
+  swapAt(offsetof(nifti_1_header, vox_offset), 4, 1);
+  writeFile(dir / "v.nii", concat(header, patternBytes<std::int16_t>(true, -30)));
+  Volume v = loadNifti(dir / "v.nii");
+  expectPattern(v, ScalarType::i16, -30);
+  expectVec(v.spacing, {1, 1, 3});
 }
 
 TEST(NiftiRoundTrip, GzippedFloat) {

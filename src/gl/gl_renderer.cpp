@@ -175,9 +175,8 @@ void GlRenderer::setVolume(const Volume& volume) {
                                        ? "does not fit in GPU memory (use --renderer cpu)"
                                        : "cannot be uploaded as a 3D texture (GL error " + std::to_string(error) + ")");
   }
-  // The shader reconstructs values itself from texelFetch (see raymarch.frag).
-  glTextureParameteri(tex, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
-  glTextureParameteri(tex, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+  for (GLenum wrap : {GL_TEXTURE_WRAP_S, GL_TEXTURE_WRAP_T, GL_TEXTURE_WRAP_R})
+    glTextureParameteri(tex, wrap, GL_CLAMP_TO_EDGE);  // "clamped at the border"
   glDeleteTextures(1, &s.volume);
   s.volume = tex;
   s.format = format;
@@ -223,6 +222,9 @@ void GlRenderer::addFrame(const RenderParams& params, int frame) {
   VOXRAY_CHECK(s.volume != 0 && s.framebuffer != 0);
   VOXRAY_CHECK(params.image.x == s.width && params.image.y == s.height);
   glNamedBufferSubData(s.params_buffer, 0, sizeof(RenderParams), &params);
+  GLint filter = params.mode.y == kInterpNearest ? GL_NEAREST : GL_LINEAR;
+  glTextureParameteri(s.volume, GL_TEXTURE_MIN_FILTER, filter);
+  glTextureParameteri(s.volume, GL_TEXTURE_MAG_FILTER, filter);
 
   glBindFramebuffer(GL_FRAMEBUFFER, s.framebuffer);
   glViewport(0, 0, s.width, s.height);

@@ -1,5 +1,7 @@
-// NIfTI-1 and NIfTI-2 (.nii, .nii.gz) through the nifti2 library. The header is read
-// and checked first (shape, type, sizes against the file); only then are the voxels loaded.
+// NIfTI-1 and NIfTI-2 (.nii, .nii.gz). The nifti2 library parses the header and computes
+// the qform/sform matrices; the raw header is checked first (the library prints to stderr
+// on some bad headers), then shape, type and sizes against the file, and only then are
+// the voxels read.
 #include <nifti2_io.h>
 #include <zlib.h>
 
@@ -149,6 +151,35 @@ RawNiftiHeader readRawHeader(const std::string& file) {
   return raw;
 }
 
+// Reads the voxels of a checked header straight into the volume's buffer. This is done
+// here, not with nifti_image_load, because the library replaces NaN and Inf floats by 0
+// (the range must skip them instead) and would need a second, library-owned buffer.
+// zlib reads .nii.gz and plain .nii alike.
+std::vector<std::byte> readVoxels(const std::string& file, const nifti_image& h, std::size_t bytes) {
+  const std::string imageFile = h.iname ? h.iname : file;
+  gzFile stream = gzopen(imageFile.c_str(), "rb");
+  if (!stream) throw fileError(file, "cannot open the voxel data " + imageFile);
+  struct Closer {
+    gzFile stream;
+    ~Closer() { gzclose(stream); }
+  } closer{stream};
+  gzbuffer(stream, 1 << 17);
+  if (h.iname_offset < 0 || gzseek(stream, z_off_t(h.iname_offset), SEEK_SET) != z_off_t(h.iname_offset))
+    throw fileError(file, "truncated: the voxel data should start at byte " + std::to_string(h.iname_offset));
+  std::vector<std::byte> data(bytes);
+  std::size_t done = 0;
+  while (done < bytes) {
+    const unsigned chunk = unsigned(std::min<std::size_t>(bytes - done, std::size_t(1) << 30));
+    const int got = gzread(stream, data.data() + done, chunk);
+    if (got <= 0) break;
+    done += std::size_t(got);
+  }
+  if (done < bytes)
+    throw fileError(file, "truncated: the header declares " + std::to_string(bytes) + " bytes of voxels but only " +
+                              std::to_string(done) + " could be read");
+  return data;
+}
+
 }  // namespace
 
 Volume loadNifti(const std::filesystem::path& path) {
@@ -189,11 +220,8 @@ Volume loadNifti(const std::filesystem::path& path) {
       io::requireBytes(file, onDisk > std::uint64_t(h.iname_offset) ? onDisk - h.iname_offset : 0, bytes, "voxels");
   }
 
-  // Now load the voxels (the library swaps them to host order) and check they all arrived.
-  if (nifti_image_load(image.get()) != 0 || !image->data)
-    throw fileError(file, "truncated or unreadable voxel data: the header declares " + std::to_string(bytes) +
-                              " bytes of voxels");
-  const auto* loaded = static_cast<const std::byte*>(image->data);
+  std::vector<std::byte> native = readVoxels(file, h, bytes);
+  if (h.byteorder != nifti_short_order()) io::swapBytes(native, scalarTypeSize(*nativeType));  // file vs CPU order
   Volume volume;
   volume.dims = dims;
   const glm::dmat4 world = niftiWorldFromIndex(h);
@@ -201,12 +229,11 @@ Volume loadNifti(const std::filesystem::path& path) {
   volume.origin = glm::dvec3(world[3]);
   if (rescale) {
     volume.type = ScalarType::f32;
-    volume.data = rescaleToFloat(loaded, *nativeType, bytes / h.nbyper, h.scl_slope, h.scl_inter);
+    volume.data = rescaleToFloat(native.data(), *nativeType, bytes / h.nbyper, h.scl_slope, h.scl_inter);
   } else {
     volume.type = *nativeType;
-    volume.data.assign(loaded, loaded + bytes);
+    volume.data = std::move(native);
   }
-  image.reset();  // frees the library's copy before the range pass
   return io::finishVolume(std::move(volume), file);
 }
 

@@ -10,8 +10,9 @@
 //    half-space dot(plane, (i,j,k,1)) < 0, with t >= 0. Clipped space is skipped.
 //  - Samples at t0 + (k + j)·Δ below t1; j = 0.5 without jitter, else the blue-noise
 //    value of (x mod 64, y mod 64) shifted by frame·0.618... (fract).
-//  - Values: trilinear / nearest in index space from texel fetches, clamped to the
-//    border, mapped to data units by u_valueScale / u_valueOffset.
+//  - Values: trilinear / nearest in index space, clamped to the border, mapped to data
+//    units by u_valueScale / u_valueOffset (the texture unit's filter along the ray,
+//    a written-out exact filter for the isosurface search; see valueExact).
 //  - TF: 4096-entry tables over [lo, hi], entry i at lo + i (hi-lo)/4095;
 //    u_tfStep holds the alpha corrected for Δ (composite), u_tf the raw one.
 layout(std140, binding = 0) uniform RenderParamsBlock {
@@ -58,10 +59,15 @@ uint g_samples = 0u;
 
 float voxel(ivec3 i) { return texelFetch(u_volume, i, 0).r; }
 
-// Trilinear (or nearest) reconstruction written out from texel fetches, with the CPU
-// marcher's arithmetic: hardware filtering keeps as few as 8 bits of the weights
-// (llvmpipe, most GPUs), which moves isosurfaces by up to 1/256 voxel and is visible.
-float value(vec3 p) {
+// Along the ray: the texture unit's trilinear (or nearest) filter at (index + 0.5) / n,
+// clamped to the edge — three times faster than fetching 8 texels on llvmpipe.
+float value(vec3 p) { return texture(u_volume, (p + 0.5) / P.dims.xyz).r * u_valueScale + u_valueOffset; }
+
+// For the isosurface search: the same reconstruction written out from texel fetches with
+// the CPU marcher's arithmetic. Hardware filters keep as few as 8 bits of the weights
+// (llvmpipe, most GPUs), which moves an isosurface by up to 1/256 voxel — visible as
+// speckle on thin bone (32.7 dB against the CPU, 92 dB with this).
+float valueExact(vec3 p) {
   vec3 pmax = P.dims.xyz - 1.0;
   p = clamp(p, vec3(0.0), pmax);
   if (P.mode.y == 1) return voxel(ivec3(p + 0.5)) * u_valueScale + u_valueOffset;
@@ -76,8 +82,9 @@ float value(vec3 p) {
 }
 
 vec4 lookup(sampler1D table, float v) {
-  float u = clamp((v - P.tfRange.x) * P.tfRange.z, 0.0, 1.0);
-  return texture(table, (u * float(kTfSize - 1) + 0.5) / float(kTfSize));
+  float x = clamp((v - P.tfRange.x) * P.tfRange.z, 0.0, 1.0) * float(kTfSize - 1);
+  int i = min(int(x), kTfSize - 2);
+  return mix(texelFetch(table, i, 0), texelFetch(table, i + 1, 0), x - float(i));
 }
 
 void clipToPlane(vec4 plane, inout float t0, inout float t1) {
@@ -210,7 +217,7 @@ vec4 reduce(float j) {
 float bisect(float tBelow, float tAbove, float iso) {
   for (int i = 0; i < kBisectionSteps; ++i) {
     float mid = 0.5 * (tBelow + tAbove);
-    if (value(g_origin + mid * g_dir) >= iso) tAbove = mid;
+    if (valueExact(g_origin + mid * g_dir) >= iso) tAbove = mid;
     else tBelow = mid;
   }
   return 0.5 * (tBelow + tAbove);
@@ -221,12 +228,12 @@ vec4 isosurface(float j) {
   float tPrev = g_t0;
   int n = sampleCount(j);
   float tHit = -1.0;
-  if (value(g_origin + tPrev * g_dir) >= iso) {
+  if (valueExact(g_origin + tPrev * g_dir) >= iso) {
     tHit = g_t0;
   } else {
     for (int k = 0; k < n; ++k) {
       float t = g_t0 + (float(k) + j) * P.dims.w;
-      if (value(g_origin + t * g_dir) >= iso) {
+      if (valueExact(g_origin + t * g_dir) >= iso) {
         g_samples += uint(k + 1);
         tHit = bisect(tPrev, t, iso);
         break;

@@ -1,0 +1,94 @@
+// voxray_bench: times repeated renders of one scene in one process, so that start-up,
+// volume upload and shader compilation (llvmpipe compiles at the first draw) are not
+// counted. Prints one JSON line: per-frame times, median, samples per second.
+//   voxray_bench SCENE --renderer cpu|gl [--frames N] [--warmup N] [--size WxH] [--threads N] [--set K=V]...
+#include <algorithm>
+#include <chrono>
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "core/render_params.h"
+#include "core/transfer_function.h"
+#include "cpu/cpu_renderer.h"
+#include "gl/egl_context.h"
+#include "gl/gl_renderer.h"
+#include "io/load_volume.h"
+#include "io/png_io.h"
+#include "io/scene_file.h"
+
+using namespace voxray;
+
+int main(int argc, char** argv) {
+  CLI::App app{"voxray_bench"};
+  std::string scene_path, renderer = "cpu", size, output;
+  std::vector<std::string> settings;
+  int frames = 7, warmup = 1, threads = 0;
+  app.add_option("SCENE", scene_path)->required();
+  app.add_option("--renderer", renderer)->check(CLI::IsMember({"cpu", "gl"}));
+  app.add_option("--frames", frames)->check(CLI::Range(1, 1000));
+  app.add_option("--warmup", warmup)->check(CLI::Range(0, 100));
+  app.add_option("--size", size);
+  app.add_option("--threads", threads);
+  app.add_option("--set", settings);
+  app.add_option("-o,--output", output, "PNG of the last frame");
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (!size.empty()) {
+      auto x = size.find('x');
+      settings.push_back("image.width=" + size.substr(0, x));
+      settings.push_back("image.height=" + size.substr(x + 1));
+    }
+    Scene scene = loadScene(scene_path, settings);
+    Volume volume = loadVolume(scene.volume.path, scene.volume.raw);
+    resolveTransferFunction(scene.tf);
+    TransferTable table = bakeTransferFunction(scene.tf, volume.range);
+    RenderParams params = makeRenderParams(scene, volume);
+
+    std::unique_ptr<EglContext> context;
+    std::unique_ptr<GlRenderer> gl;
+    if (renderer == "gl") {
+      context = EglContext::createHeadless();
+      gl = std::make_unique<GlRenderer>();
+      gl->setVolume(volume);
+      gl->setTransferFunction(table, params);
+    }
+    std::vector<double> ms;
+    std::uint64_t samples = 0;
+    int used_threads = 1;
+    Image last;
+    for (int i = 0; i < warmup + frames; ++i) {
+      auto start = std::chrono::steady_clock::now();
+      if (gl) {
+        GlStats stats;
+        last = gl->render(params, &stats);
+        samples = stats.samples;
+      } else {
+        RenderStats stats;
+        last = renderCpu(volume, params, table, threads, &stats);
+        samples = stats.samples;
+        used_threads = stats.threads;
+      }
+      double t = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+      if (i >= warmup) ms.push_back(t);
+    }
+    if (!output.empty()) writePngAtomic(output, last.width, last.height, toRgba8(last));
+    std::vector<double> sorted = ms;
+    std::sort(sorted.begin(), sorted.end());
+    double median = sorted.size() % 2 ? sorted[sorted.size() / 2]
+                                      : 0.5 * (sorted[sorted.size() / 2 - 1] + sorted[sorted.size() / 2]);
+    nlohmann::json out = {{"renderer", renderer},           {"scene", scene_path},
+                          {"width", params.image.x},        {"height", params.image.y},
+                          {"frames", frames},               {"ms", ms},
+                          {"median_ms", median},            {"samples", samples},
+                          {"threads", used_threads},
+                          {"samples_per_second", double(samples) / (median * 1e-3)}};
+    std::cout << out.dump() << "\n";
+  } catch (const Error& e) {
+    std::cerr << "voxray_bench: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,120 @@
+#include "viewer/display.h"
+
+#include <string>
+#include <vector>
+
+#include <epoxy/gl.h>
+
+#include "core/error.h"
+
+namespace voxray::viewer {
+
+namespace {
+
+// A full-screen triangle; texture coordinates come from the fragment position, so the
+// accumulation target (whatever its resolution) is stretched over the whole window.
+const char* kVertex = R"(#version 450 core
+void main() {
+  vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2));
+  gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
+}
+)";
+
+// GL's bottom-up rows on both sides: the renderer's row 0 is the image's bottom, as is the
+// window's, so a straight lookup is upright. The colour is premultiplied, so showing it
+// over a checkerboard is C + (1 - A) * checker.
+const char* kFragment = R"(#version 450 core
+layout(binding = 0) uniform sampler2D u_sum;
+uniform float u_scale;     // 1 / frame count
+uniform vec2 u_viewport;   // framebuffer size in pixels
+layout(location = 0) out vec4 o_color;
+void main() {
+  ivec2 cell = ivec2(gl_FragCoord.xy) / 12;
+  float checker = ((cell.x + cell.y) & 1) == 0 ? 0.22 : 0.30;
+  vec4 c = texture(u_sum, gl_FragCoord.xy / vec2(u_viewport)) * u_scale;
+  o_color = vec4(c.rgb + (1.0 - c.a) * vec3(checker), 1.0);
+}
+)";
+
+GLuint compile(GLenum kind, const std::string& source) {
+  GLuint shader = glCreateShader(kind);
+  const char* text = source.c_str();
+  glShaderSource(shader, 1, &text, nullptr);
+  glCompileShader(shader);
+  GLint ok = 0;
+  glGetShaderiv(shader, GL_COMPILE_STATUS, &ok);
+  if (!ok) {
+    char log[2048];
+    glGetShaderInfoLog(shader, sizeof log, nullptr, log);
+    glDeleteShader(shader);
+    std::string line(log);
+    for (char& c : line)
+      if (c == '\n') c = ' ';
+    throw Error("OpenGL: the viewer's display shader does not compile: " + line);
+  }
+  return shader;
+}
+
+}  // namespace
+
+DisplayPass::DisplayPass() {
+  GLuint vs = compile(GL_VERTEX_SHADER, kVertex);
+  GLuint fs = compile(GL_FRAGMENT_SHADER, kFragment);
+  program_ = glCreateProgram();
+  glAttachShader(program_, vs);
+  glAttachShader(program_, fs);
+  glLinkProgram(program_);
+  glDeleteShader(vs);
+  glDeleteShader(fs);
+  GLint ok = 0;
+  glGetProgramiv(program_, GL_LINK_STATUS, &ok);
+  if (!ok) throw Error("OpenGL: the viewer's display program does not link");
+  scale_location_ = glGetUniformLocation(program_, "u_scale");
+  viewport_location_ = glGetUniformLocation(program_, "u_viewport");
+  glCreateVertexArrays(1, &vao_);
+  // Our own sampler object: linear filtering for the scaled-up reduced-resolution
+  // passes, without touching the renderer's texture parameters.
+  glCreateSamplers(1, &sampler_);
+  glSamplerParameteri(sampler_, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+  glSamplerParameteri(sampler_, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+  glSamplerParameteri(sampler_, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+  glSamplerParameteri(sampler_, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+}
+
+DisplayPass::~DisplayPass() {
+  glDeleteSamplers(1, &sampler_);
+  glDeleteVertexArrays(1, &vao_);
+  glDeleteProgram(program_);
+}
+
+void DisplayPass::draw(unsigned texture, int frames, int width, int height) {
+  glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  glViewport(0, 0, width, height);
+  glDisable(GL_BLEND);
+  glDisable(GL_DEPTH_TEST);
+  glDisable(GL_SCISSOR_TEST);
+  glUseProgram(program_);
+  glUniform1f(scale_location_, frames > 0 ? 1.0f / float(frames) : 0.0f);
+  glUniform2f(viewport_location_, float(width), float(height));
+  glBindTextureUnit(0, texture);
+  glBindSampler(0, sampler_);
+  glBindVertexArray(vao_);
+  glDrawArrays(GL_TRIANGLES, 0, 3);
+  glBindSampler(0, 0);  // ImGui's font texture on unit 0 keeps its own filtering
+  glBindVertexArray(0);
+  glUseProgram(0);
+}
+
+Image readAccumulation(unsigned texture, int width, int height, int frames) {
+  std::vector<glm::vec4> rows(std::size_t(width) * std::size_t(height));
+  glGetTextureImage(texture, 0, GL_RGBA, GL_FLOAT, GLsizei(rows.size() * sizeof(glm::vec4)), rows.data());
+  GLenum error = glGetError();
+  if (error != GL_NO_ERROR) throw Error("OpenGL: reading the rendered image failed (GL error " + std::to_string(error) + ")");
+  Image image(width, height);
+  const float n = float(frames > 0 ? frames : 1);
+  for (int y = 0; y < height; ++y)
+    for (int x = 0; x < width; ++x) image.at(x, y) = rows[std::size_t(height - 1 - y) * width + x] / n;
+  return image;
+}
+
+}  // namespace voxray::viewer

@@ -1,0 +1,24 @@
+#pragma once
+// The transfer-function editor: colour and opacity points drawn over the volume's
+// histogram, plus the controls for the LUT, bands and preset kinds.
+#include <string>
+
+#include "core/scene.h"
+#include "viewer/session.h"
+
+namespace voxray::viewer {
+
+struct TfEditorState {
+  bool log_histogram = true;
+  enum class Drag { none, opacity, color } drag = Drag::none;
+  int drag_index = -1;
+  int selected_color = -1;    // colour point whose colour the picker edits
+  std::string lut_path;       // the LUT field's text
+  std::string status;         // one line of help under the canvas
+};
+
+// Edits `tf` (the scene's TF as the user wrote it). The caller applies the result through
+// Session::applyEdit, which rejects anything `voxray render` would reject.
+void drawTransferFunctionEditor(TransferFunctionDesc& tf, const Session& session, TfEditorState& state);
+
+}  // namespace voxray::viewer
