@@ -98,11 +98,12 @@ std::vector<std::byte> convertForUpload(const Volume& v) {
 
 GLuint makeTransferTexture() {
   GLuint tex = 0;
-  glCreateTextures(GL_TEXTURE_1D, 1, &tex);
-  glTextureStorage1D(tex, 1, GL_RGBA32F, TransferTable::kSize);
+  glCreateTextures(GL_TEXTURE_2D, 1, &tex);
+  glTextureStorage2D(tex, 1, GL_RGBA32F, TransferTable::kSize, 1);
   glTextureParameteri(tex, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
   glTextureParameteri(tex, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
   glTextureParameteri(tex, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+  glTextureParameteri(tex, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
   return tex;
 }
 
@@ -185,8 +186,8 @@ void GlRenderer::setVolume(const Volume& volume) {
 void GlRenderer::setTransferFunction(const TransferTable& table, const RenderParams& params) {
   State& s = *state_;
   TransferTable corrected = opacityCorrected(table, params.dims.w, params.tfRange.w);
-  glTextureSubImage1D(s.tf, 0, 0, TransferTable::kSize, GL_RGBA, GL_FLOAT, table.rgba.data());
-  glTextureSubImage1D(s.tf_step, 0, 0, TransferTable::kSize, GL_RGBA, GL_FLOAT, corrected.rgba.data());
+  glTextureSubImage2D(s.tf, 0, 0, 0, TransferTable::kSize, 1, GL_RGBA, GL_FLOAT, table.rgba.data());
+  glTextureSubImage2D(s.tf_step, 0, 0, 0, TransferTable::kSize, 1, GL_RGBA, GL_FLOAT, corrected.rgba.data());
 }
 
 void GlRenderer::clearAccumulation(int width, int height) {

@@ -29,8 +29,8 @@ Rgba8Image readPng(const std::filesystem::path& path) {
 
 namespace {
 void appendToFile(void* context, void* data, int size) {
-  std::FILE* f = static_cast<std::FILE*>(context);
-  if (std::fwrite(data, 1, std::size_t(size), f) != std::size_t(size)) std::clearerr(f), std::fputc(0, f);
+  // A short write sets the stream's error flag, which writePngAtomic checks with ferror.
+  std::fwrite(data, 1, std::size_t(size), static_cast<std::FILE*>(context));
 }
 }  // namespace
 

@@ -1,9 +1,364 @@
+// `voxray view`: the window, the main loop and the progressive refinement.
+//
+// Each displayed frame: read input, let the panels edit a copy of the scene, apply the copy
+// if it validates (Session::applyEdit), then add at most one frame to the renderer's
+// accumulation target and show the mean of what has accumulated. While the scene keeps
+// changing, frames render at reduced resolution (and a coarser step) so the view follows
+// the mouse; once it holds still, the full-resolution image refines frame by frame.
 #include "viewer/viewer.h"
 
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <epoxy/gl.h>  // before GLFW, which then declares no GL of its own
+#define GLFW_INCLUDE_NONE
+#include <GLFW/glfw3.h>
+#include <backends/imgui_impl_glfw.h>
+#include <backends/imgui_impl_opengl3.h>
+#include <imgui.h>
+
 #include "core/error.h"
+#include "gl/gl_renderer.h"
+#include "io/png_io.h"
+#include "io/scene_file.h"
+#include "viewer/camera_control.h"
+#include "viewer/display.h"
+#include "viewer/panels.h"
+#include "viewer/session.h"
 
 namespace voxray {
 
-int runViewer(const ViewerOptions&) { throw Error("the viewer is not built yet"); }
+namespace {
+
+using namespace viewer;
+
+// Frames a freshly opened scene refines to when it asks for only one but jitters:
+// one jittered frame is noisy, 32 are smooth.
+constexpr int kDefaultViewerFrames = 32;
+// A change this recent counts as "still moving": render reduced.
+constexpr double kSettleSeconds = 0.2;
+
+std::string g_glfw_error;                 // GLFW reports failures through a callback
+std::vector<std::string> g_dropped_files; // filled by the drop callback, read by the loop
+
+void onGlfwError(int, const char* description) { g_glfw_error = description ? description : "unknown error"; }
+void onDrop(GLFWwindow*, int count, const char** paths) {
+  for (int i = 0; i < count; ++i) g_dropped_files.emplace_back(paths[i]);
+}
+
+double now() {
+  using namespace std::chrono;
+  return duration<double>(steady_clock::now().time_since_epoch()).count();
+}
+
+// RAII for the C-style GLFW / ImGui set-up, so an exception leaves nothing behind.
+struct GlfwLibrary {
+  ~GlfwLibrary() { glfwTerminate(); }
+};
+struct Window {
+  GLFWwindow* handle = nullptr;
+  ~Window() {
+    if (handle) glfwDestroyWindow(handle);
+  }
+};
+struct ImGuiContextGuard {
+  bool glfw = false, gl = false;
+  ~ImGuiContextGuard() {
+    if (gl) ImGui_ImplOpenGL3_Shutdown();
+    if (glfw) ImGui_ImplGlfw_Shutdown();
+    ImGui::DestroyContext();
+  }
+};
+
+// Progressive rendering: restarts when the session's revision moves, reduced while moving,
+// then full resolution with one more jittered frame per call until the target.
+class Refiner {
+ public:
+  void step(GlRenderer& gl, const Session& session, const UiState& ui, bool moving) {
+    if (!session.hasVolume()) return;
+    const Scene& s = session.scene();
+    stats.target = s.render.jitter ? s.render.frames : 1;
+    if (session.revision() != revision_) {
+      revision_ = session.revision();
+      if (moving)
+        renderReduced(gl, session, ui);
+      else
+        startFull(gl, session);
+    } else if (!full_ && !moving) {
+      startFull(gl, session);
+    } else if (full_ && frames_ < stats.target) {
+      timed([&] { gl.addFrame(session.params(), frames_); });
+      ++frames_;
+    }
+    stats.frames = gl.accumulatedFrames();
+  }
+  bool done(const Session& session) const {
+    return session.hasVolume() && full_ && revision_ == session.revision() && frames_ >= stats.target;
+  }
+  ViewStats stats;
+
+ private:
+  template <typename F>
+  void timed(F&& f) {
+    double t0 = now();
+    f();
+    glFinish();  // so the time is the GPU's, not the time to queue the commands
+    stats.frame_ms = (now() - t0) * 1e3;
+  }
+  void startFull(GlRenderer& gl, const Session& session) {
+    const RenderParams& p = session.params();
+    gl.setTransferFunction(session.table(), p);  // the full step's opacity correction
+    gl.clearAccumulation(p.image.x, p.image.y);
+    timed([&] { gl.addFrame(p, 0); });
+    full_ = true;
+    frames_ = 1;
+    stats.width = p.image.x;
+    stats.height = p.image.y;
+    stats.scale = 1;
+  }
+  void renderReduced(GlRenderer& gl, const Session& session, const UiState& ui) {
+    static const int kFixed[] = {0, 1, 2, 4, 8};
+    int scale = ui.interactive_scale > 0 ? kFixed[ui.interactive_scale] : auto_scale_;
+    Scene r = session.scene();
+    r.image.width = std::max(1, r.image.width / scale);
+    r.image.height = std::max(1, r.image.height / scale);
+    if (ui.coarse_step) r.render.step = std::min(100.0, r.render.step * 2.0);
+    RenderParams p = makeRenderParams(r, session.volume());  // the scene already validated
+    gl.setTransferFunction(session.table(), p);
+    gl.clearAccumulation(p.image.x, p.image.y);
+    timed([&] { gl.addFrame(p, 0); });
+    // Adaptive: aim for 15..40 ms per moving frame.
+    if (ui.interactive_scale == 0) {
+      if (stats.frame_ms > 40.0 && auto_scale_ < 8) auto_scale_ *= 2;
+      else if (stats.frame_ms < 15.0 && auto_scale_ > 1) auto_scale_ /= 2;
+    }
+    full_ = false;
+    frames_ = 1;
+    stats.width = p.image.x;
+    stats.height = p.image.y;
+    stats.scale = scale;
+  }
+
+  std::uint64_t revision_ = ~std::uint64_t(0);
+  bool full_ = false;
+  int frames_ = 0;
+  int auto_scale_ = 2;
+};
+
+// Mouse navigation over the render (not over a panel): left orbit, right/middle pan, wheel zoom.
+class Navigator {
+ public:
+  void update(Scene& scene, const Volume& volume) {
+    const ImGuiIO& io = ImGui::GetIO();
+    if (button_ < 0 && !io.WantCaptureMouse)
+      for (int b = 0; b < 3; ++b)
+        if (ImGui::IsMouseClicked(b)) button_ = b;
+    if (button_ >= 0) {
+      if (!ImGui::IsMouseDown(button_)) {
+        button_ = -1;
+      } else if (io.MouseDelta.x != 0.0f || io.MouseDelta.y != 0.0f) {
+        if (button_ == 0)
+          orbit(scene, volume, io.MouseDelta.x, io.MouseDelta.y);
+        else
+          pan(scene, volume, io.MouseDelta.x, io.MouseDelta.y, io.DisplaySize.y);
+      }
+    }
+    if (!io.WantCaptureMouse && io.MouseWheel != 0.0f) zoom(scene, volume, io.MouseWheel);
+  }
+
+ private:
+  int button_ = -1;
+};
+
+}  // namespace
+
+int runViewer(const ViewerOptions& options) {
+  const bool scripted = !options.screenshot.empty() || options.quit_after_frames > 0;
+
+  // Scripted runs read their input before any window opens: a bad file fails the same
+  // way, with one line, with or without a display.
+  std::optional<LoadedInput> initial;
+  if (scripted) {
+    if (options.input.empty()) throw Error("view --screenshot needs an INPUT (a volume or scene) to render");
+    initial = loadInput(options.input, 0, 0);
+    if (options.quit_after_frames > 0) initial->scene.render.frames = options.quit_after_frames;
+  }
+
+  glfwSetErrorCallback(onGlfwError);
+  if (!glfwInit())
+    throw Error("cannot open the viewer window: " + (g_glfw_error.empty() ? std::string("GLFW failed") : g_glfw_error) +
+                " (the viewer needs a display; without one, use 'voxray render' or xvfb-run)");
+  GlfwLibrary glfw_library;
+  glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 4);
+  glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 5);
+  glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);
+  glfwWindowHint(GLFW_OPENGL_FORWARD_COMPAT, GLFW_TRUE);
+  // A scripted window is exactly the scene's image; an interactive one has room for panels.
+  int width = scripted ? initial->scene.image.width : 1280;
+  int height = scripted ? initial->scene.image.height : 800;
+  if (scripted) glfwWindowHint(GLFW_RESIZABLE, GLFW_FALSE);
+  Window window;
+  window.handle = glfwCreateWindow(width, height, "voxray", nullptr, nullptr);
+  if (!window.handle) throw Error("cannot create an OpenGL 4.5 core window: " + g_glfw_error);
+  glfwMakeContextCurrent(window.handle);
+  glfwSwapInterval(scripted ? 0 : 1);
+  glfwSetDropCallback(window.handle, onDrop);
+
+  IMGUI_CHECKVERSION();
+  ImGui::CreateContext();
+  ImGuiContextGuard imgui;
+  ImGui::GetIO().IniFilename = nullptr;  // no imgui.ini dropped into the working folder
+  ImGui::StyleColorsDark();
+  imgui.glfw = ImGui_ImplGlfw_InitForOpenGL(window.handle, true);
+  imgui.gl = ImGui_ImplOpenGL3_Init("#version 450 core");
+  if (!imgui.glfw || !imgui.gl) throw Error("cannot start Dear ImGui on this OpenGL context");
+
+  auto renderer = std::make_unique<GlRenderer>();  // throws unless the context is 4.5 core
+  DisplayPass display;
+  Session session;
+  UiState ui;
+  RecentFiles recent;
+  Refiner refiner;
+  Navigator navigator;
+  if (!scripted) recent.load();
+
+  auto adopt = [&](LoadedInput&& in) {
+    renderer->setVolume(in.volume);  // throws, keeping the previous volume, when it does not fit
+    std::string name = in.input.filename().string();
+    recent.add(in.input, !scripted);
+    session.adopt(std::move(in));
+    glfwSetWindowTitle(window.handle, ("voxray - " + name).c_str());
+  };
+  auto open = [&](const std::string& path) {
+    try {
+      int fbw = 0, fbh = 0;
+      glfwGetFramebufferSize(window.handle, &fbw, &fbh);
+      LoadedInput in = loadInput(path, fbw, fbh);
+      if (in.scene.render.jitter && in.scene.render.frames == 1) in.scene.render.frames = kDefaultViewerFrames;
+      adopt(std::move(in));
+      ui.error.clear();
+      ui.message = "opened " + path;
+      ui.open_path = path;
+    } catch (const std::exception& e) {
+      ui.fail(e.what(), true);  // the previous volume stays
+    }
+  };
+  if (initial) {
+    adopt(std::move(*initial));
+    initial.reset();
+  } else if (!options.input.empty()) {
+    open(options.input);
+  }
+
+  std::string pending_screenshot = options.screenshot;
+  double last_edit = -1e9;
+  while (!glfwWindowShouldClose(window.handle) && !ui.request_quit) {
+    // Idle when nothing is left to refine: wait for input instead of spinning.
+    if (!scripted && refiner.done(session) && pending_screenshot.empty())
+      glfwWaitEventsTimeout(0.25);
+    else
+      glfwPollEvents();
+    if (!g_dropped_files.empty()) {
+      ui.request_open = g_dropped_files.back();
+      g_dropped_files.clear();
+    }
+    if (!ui.request_open.empty()) {
+      open(ui.request_open);
+      ui.request_open.clear();
+    }
+
+    int fbw = 0, fbh = 0;
+    glfwGetFramebufferSize(window.handle, &fbw, &fbh);
+    ImGui_ImplOpenGL3_NewFrame();
+    ImGui_ImplGlfw_NewFrame();
+    ImGui::NewFrame();
+
+    handleShortcuts(ui);
+    if (session.hasVolume()) {
+      Scene edit = session.scene();
+      // The render follows the framebuffer, and the scene records it, so a saved scene
+      // reproduces the view. A scripted run keeps the scene's own size.
+      if (!scripted && fbw > 0 && fbh > 0) {
+        edit.image.width = fbw;
+        edit.image.height = fbh;
+      }
+      if (!scripted) navigator.update(edit, session.volume());
+      if (ui.request_reset_view) edit.camera = session.homeCamera();
+      drawPanels(edit, session, recent, ui, refiner.stats);
+      std::string error;
+      if (session.applyEdit(edit, error)) {
+        last_edit = now();
+      } else if (!error.empty()) {
+        ui.fail(error, false);  // rejected: the scene keeps its last valid value
+      }
+    } else {
+      Scene none;
+      drawPanels(none, session, recent, ui, refiner.stats);
+    }
+    ui.request_reset_view = false;
+    drawOverlays(session, ui, refiner.stats);
+
+    if (ui.request_save_scene) {
+      ui.request_save_scene = false;
+      try {
+        saveScene(session.scene(), ui.scene_path);
+        ui.error.clear();
+        ui.message = "saved scene " + ui.scene_path;
+      } catch (const std::exception& e) {
+        ui.fail(e.what(), true);
+      }
+    }
+    if (ui.request_screenshot) {
+      ui.request_screenshot = false;
+      if (session.hasVolume()) pending_screenshot = ui.screenshot_path;  // written once refined
+    }
+
+    try {
+      refiner.step(*renderer, session, ui, now() - last_edit < kSettleSeconds);
+    } catch (const std::exception& e) {
+      if (scripted) throw;
+      ui.fail(e.what(), true);
+    }
+
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    glViewport(0, 0, fbw, fbh);
+    glClearColor(0.12f, 0.12f, 0.14f, 1.0f);
+    glClear(GL_COLOR_BUFFER_BIT);
+    if (session.hasVolume() && renderer->accumulatedFrames() > 0 && fbw > 0 && fbh > 0)
+      display.draw(renderer->accumulationTexture(), renderer->accumulatedFrames(), fbw, fbh);
+    ImGui::Render();
+    ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+    glfwSwapBuffers(window.handle);
+
+    if (refiner.done(session) && (!pending_screenshot.empty() || scripted)) {
+      if (!pending_screenshot.empty()) {
+        try {
+          const RenderParams& p = session.params();
+          Image image = readAccumulation(renderer->accumulationTexture(), p.image.x, p.image.y,
+                                         renderer->accumulatedFrames());
+          writePngAtomic(pending_screenshot, image.width, image.height, toRgba8(image));
+          ui.error.clear();
+          ui.message = "saved screenshot " + pending_screenshot;
+        } catch (const std::exception& e) {
+          if (scripted) throw;
+          ui.fail(e.what(), true);
+        }
+        pending_screenshot.clear();
+      }
+      if (scripted) {
+        // Tests (and scripts) can ask for the scene the viewer would save.
+        if (const char* path = std::getenv("VOXRAY_VIEWER_SAVE_SCENE"); path && *path)
+          saveScene(session.scene(), path);
+        return 0;
+      }
+    }
+  }
+  return 0;
+}
 
 }  // namespace voxray

@@ -39,8 +39,8 @@ layout(std140, binding = 0) uniform RenderParamsBlock {
 layout(std430, binding = 1) buffer SampleCounts { uint sampleCounts[]; };
 
 layout(binding = 0) uniform sampler3D u_volume;
-layout(binding = 1) uniform sampler1D u_tf;
-layout(binding = 2) uniform sampler1D u_tfStep;
+layout(binding = 1) uniform sampler2D u_tf;
+layout(binding = 2) uniform sampler2D u_tfStep;
 layout(binding = 3) uniform sampler2D u_noise;
 uniform float u_valueScale;
 uniform float u_valueOffset;
@@ -54,6 +54,7 @@ const int kBisectionSteps = 10;
 const int kTfSize = 4096;
 
 vec3 g_origin, g_dir, g_worldOrigin, g_worldDir;
+vec3 g_invDims, g_texOrigin, g_texDir;  // texture = (index + 0.5) / n
 float g_t0, g_t1;
 uint g_samples = 0u;
 
@@ -61,7 +62,9 @@ float voxel(ivec3 i) { return texelFetch(u_volume, i, 0).r; }
 
 // Along the ray: the texture unit's trilinear (or nearest) filter at (index + 0.5) / n,
 // clamped to the edge — three times faster than fetching 8 texels on llvmpipe.
-float value(vec3 p) { return texture(u_volume, (p + 0.5) / P.dims.xyz).r * u_valueScale + u_valueOffset; }
+float value(vec3 p) { return texture(u_volume, (p + 0.5) * g_invDims).r * u_valueScale + u_valueOffset; }
+// The ray's sample k in texture coordinates, without the index-space detour.
+float sampleAt(float t) { return texture(u_volume, g_texOrigin + t * g_texDir).r * u_valueScale + u_valueOffset; }
 
 // For the isosurface search: the same reconstruction written out from texel fetches with
 // the CPU marcher's arithmetic. Hardware filters keep as few as 8 bits of the weights
@@ -81,10 +84,9 @@ float valueExact(vec3 p) {
   return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z) * u_valueScale + u_valueOffset;
 }
 
-vec4 lookup(sampler1D table, float v) {
-  float x = clamp((v - P.tfRange.x) * P.tfRange.z, 0.0, 1.0) * float(kTfSize - 1);
-  int i = min(int(x), kTfSize - 2);
-  return mix(texelFetch(table, i, 0), texelFetch(table, i + 1, 0), x - float(i));
+vec4 lookup(sampler2D table, float v) {
+  float u = clamp((v - P.tfRange.x) * P.tfRange.z, 0.0, 1.0);
+  return texture(table, vec2((u * float(kTfSize - 1) + 0.5) / float(kTfSize), 0.5));
 }
 
 void clipToPlane(vec4 plane, inout float t0, inout float t1) {
@@ -131,6 +133,9 @@ void setupRay(int x, int y) {
   for (int k = 0; k < P.mode.z; ++k) clipToPlane(P.clipPlanes[k], t0, t1);
   g_t0 = t0;
   g_t1 = t1;
+  g_invDims = 1.0 / P.dims.xyz;
+  g_texOrigin = (g_origin + 0.5) * g_invDims;
+  g_texDir = g_dir * g_invDims;
 }
 
 int sampleCount(float j) {
@@ -162,12 +167,11 @@ vec4 composite(float j) {
   int k = 0;
   for (; k < n; ++k) {
     float t = g_t0 + (float(k) + j) * P.dims.w;
-    vec3 pos = g_origin + t * g_dir;
-    float v = value(pos);
+    float v = sampleAt(t);
     vec4 c = lookup(u_tfStep, v);
     if (c.a <= 0.0) continue;
     vec3 rgb = c.rgb;
-    if (shading && v >= P.shadingControl.x) rgb = shade(rgb, pos, t);
+    if (shading && v >= P.shadingControl.x) rgb = shade(rgb, g_origin + t * g_dir, t);
     float w = (1.0 - alpha) * c.a;
     color += w * rgb;
     alpha += w;
@@ -186,7 +190,7 @@ vec4 accumulate(float j) {
   int k = 0;
   for (; k < n; ++k) {
     float t = g_t0 + (float(k) + j) * P.dims.w;
-    float s = clamp((value(g_origin + t * g_dir) - P.tfRange.x) * P.tfRange.z, 0.0, 1.0);
+    float s = clamp((sampleAt(t) - P.tfRange.x) * P.tfRange.z, 0.0, 1.0);
     acc += P.march.z * (1.0 - acc) * s;
     if (acc >= P.march.x) {
       ++k;
@@ -202,8 +206,7 @@ vec4 reduce(float j) {
   if (n == 0) return vec4(0.0);
   float lo = 1.0 / 0.0, hi = -1.0 / 0.0, sum = 0.0;
   for (int k = 0; k < n; ++k) {
-    float t = g_t0 + (float(k) + j) * P.dims.w;
-    float v = value(g_origin + t * g_dir);
+    float v = sampleAt(g_t0 + (float(k) + j) * P.dims.w);
     lo = min(lo, v);
     hi = max(hi, v);
     sum += v;
