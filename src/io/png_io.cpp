@@ -38,7 +38,12 @@ void writePngAtomic(const std::filesystem::path& path, int width, int height, co
   std::filesystem::path dir = path.parent_path().empty() ? std::filesystem::path(".") : path.parent_path();
   std::error_code ec;
   if (!std::filesystem::is_directory(dir, ec)) throw fileError(path.string(), "the output folder does not exist");
-  std::filesystem::path tmp = dir / ("." + path.filename().string() + ".tmp" + std::to_string(::getpid()));
+  // Built by appending: GCC 12 warns falsely (-Wrestrict) on "." + string + ... here.
+  std::string tmp_name = ".";
+  tmp_name += path.filename().string();
+  tmp_name += ".tmp";
+  tmp_name += std::to_string(::getpid());
+  std::filesystem::path tmp = dir / tmp_name;
   std::FILE* f = std::fopen(tmp.c_str(), "wb");
   if (!f) throw fileError(path.string(), std::string("cannot write: ") + std::strerror(errno));
   int ok = stbi_write_png_to_func(appendToFile, f, width, height, 4, rgba.data(), width * 4);
