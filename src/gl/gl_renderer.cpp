@@ -14,6 +14,17 @@ namespace voxray {
 
 namespace {
 
+// The info log of a shader or program on one line, for an Error message.
+template <typename GetLog>
+std::string infoLog(GLuint object, GetLog get_log) {
+  char log[4096] = {};
+  get_log(object, GLsizei(sizeof log), nullptr, log);
+  std::string text(log);
+  for (char& c : text)
+    if (c == '\n') c = ' ';
+  return text;
+}
+
 GLuint compileShader(GLenum kind, const char* source, const char* name) {
   GLuint shader = glCreateShader(kind);
   glShaderSource(shader, 1, &source, nullptr);
@@ -21,13 +32,9 @@ GLuint compileShader(GLenum kind, const char* source, const char* name) {
   GLint ok = 0;
   glGetShaderiv(shader, GL_COMPILE_STATUS, &ok);
   if (!ok) {
-    char log[4096];
-    glGetShaderInfoLog(shader, sizeof log, nullptr, log);
+    std::string log = infoLog(shader, glGetShaderInfoLog);
     glDeleteShader(shader);
-    std::string text(log);
-    for (char& c : text)
-      if (c == '\n') c = ' ';
-    throw Error(std::string("OpenGL: shader ") + name + " does not compile: " + text);
+    throw Error(std::string("OpenGL: shader ") + name + " does not compile: " + log);
   }
   return shader;
 }
@@ -44,10 +51,9 @@ GLuint linkProgram(const char* vertex, const char* fragment) {
   GLint ok = 0;
   glGetProgramiv(program, GL_LINK_STATUS, &ok);
   if (!ok) {
-    char log[4096];
-    glGetProgramInfoLog(program, sizeof log, nullptr, log);
+    std::string log = infoLog(program, glGetProgramInfoLog);
     glDeleteProgram(program);
-    throw Error(std::string("OpenGL: the ray-marching program does not link: ") + log);
+    throw Error("OpenGL: the ray-marching program does not link: " + log);
   }
   return program;
 }
