@@ -34,6 +34,7 @@ add_library(voxray_core STATIC
   src/core/render_params.cpp
   src/core/blue_noise.cpp
   src/core/image.cpp
+  src/core/empty_space.cpp
 )
 target_include_directories(voxray_core PUBLIC src)
 target_link_libraries(voxray_core PUBLIC glm::glm nlohmann_json::nlohmann_json)

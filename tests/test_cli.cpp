@@ -92,7 +92,7 @@ TEST_F(Cli, InfoJsonDescribesTheBundledSample) {
 TEST_F(Cli, EveryExampleSceneRendersWithStats) {
   int scenes = 0;
   for (const auto& entry : fs::directory_iterator(fs::path(VOXRAY_SOURCE_DIR) / "examples")) {
-    if (entry.path().extension() != ".json") continue;
+    if (entry.path().extension() != ".json" || entry.path().filename().string()[0] == '.') continue;
     ++scenes;
     fs::path png = dir_ / (entry.path().stem().string() + ".png");
     CommandResult r = voxray("render '" + entry.path().string() + "' -o '" + png.string() + "' --size 64x48 --stats");

@@ -142,7 +142,7 @@ TEST_F(Gl, ProgressiveFramesAndSampleCountsMatchTheCpu) {
 
 TEST_F(Gl, ExampleScenesMatchTheCpu) {
   for (const auto& entry : std::filesystem::directory_iterator(std::filesystem::path(VOXRAY_SOURCE_DIR) / "examples")) {
-    if (entry.path().extension() != ".json") continue;
+    if (entry.path().extension() != ".json" || entry.path().filename().string()[0] == '.') continue;
     Scene s = loadScene(entry.path(), {"image.width=96", "image.height=80"});
     Volume v = loadVolume(s.volume.path, s.volume.raw);
     resolveTransferFunction(s.tf);

@@ -78,7 +78,7 @@ RenderParams makeRenderParams(const Scene& scene, const Volume& volume) {
 
   p.mode = glm::ivec4(int(scene.render.mode),
                       scene.render.interpolation == Interpolation::nearest ? kInterpNearest : kInterpLinear,
-                      int(scene.clip.planes.size()), 0);
+                      int(scene.clip.planes.size()), 1);
   p.image = glm::ivec4(scene.image.width, scene.image.height, scene.render.frames, 0);
 
   // Clip planes to index space. A plane n·q + d over q = M·i + m (M linear, m offset)

@@ -31,7 +31,7 @@ struct alignas(16) RenderParams {
   glm::vec4 shadingControl;    // x: threshold  y: gradient_h (voxels)  z: headlight (0/1)  w: shading on (0/1)
   glm::vec4 lightColor;        // rgb: light.color * light.intensity
   glm::vec4 lightPosition;     // xyz world (used when not a headlight)
-  glm::ivec4 mode;             // x: render mode  y: interpolation  z: clip plane count  w: unused
+  glm::ivec4 mode;             // x: render mode  y: interpolation  z: clip plane count  w: empty-space skipping (0/1)
   glm::ivec4 image;            // x: width  y: height  z: frames in total
   glm::vec4 clipPlanes[kMaxClipPlanes];  // index space: kept where dot(plane, (i,j,k,1)) < 0
 };

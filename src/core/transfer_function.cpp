@@ -46,6 +46,7 @@ TransferTable bakeTransferFunction(const TransferFunctionDesc& tf, glm::dvec2 da
   glm::dvec2 range = transferRange(tf, data_range);
   table.lo = float(range[0]);
   table.hi = float(range[1]);
+  table.scale = float(double(TransferTable::kSize - 1) / (range[1] - range[0]));
   table.rgba.resize(TransferTable::kSize);
 
   switch (tf.type) {

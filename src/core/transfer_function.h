@@ -1,6 +1,7 @@
 #pragma once
 // The transfer function baked into one table, read by both renderers (the GL renderer
 // uploads the same numbers as a 1D texture), so they classify a value identically.
+#include <algorithm>
 #include <vector>
 
 #include <glm/glm.hpp>
@@ -16,14 +17,16 @@ struct TransferTable {
   // values outside [lo, hi] take the end entries.
   std::vector<glm::vec4> rgba;
   float lo = 0.0f, hi = 1.0f;
+  float scale = float(kSize - 1);  // (kSize - 1) / (hi - lo), set by the bakers
 
-  glm::vec4 lookup(float value) const {
-    float x = (value - lo) * (float(kSize - 1) / (hi - lo));
-    x = glm::clamp(x, 0.0f, float(kSize - 1));
-    int i = int(x);
-    if (i >= kSize - 1) return rgba[kSize - 1];
+  // In the per-sample loop: forced inline, no division, no branch but the clamps.
+  [[gnu::always_inline]] glm::vec4 lookup(float value) const {
+    float x = (value - lo) * scale;
+    x = std::min(std::max(x, 0.0f), float(kSize - 1));
+    int i = std::min(int(x), kSize - 2);
     float f = x - float(i);
-    return rgba[i] + (rgba[i + 1] - rgba[i]) * f;
+    const glm::vec4* e = rgba.data() + i;
+    return e[0] + (e[1] - e[0]) * f;
   }
 };
 

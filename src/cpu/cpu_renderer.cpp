@@ -11,6 +11,7 @@
 #include <tbb/task_arena.h>
 
 #include "core/blue_noise.h"
+#include "core/empty_space.h"
 #include "cpu/sampler.h"
 
 namespace voxray {
@@ -39,6 +40,7 @@ inline void clipToPlane(glm::vec4 plane, glm::vec3 o, glm::vec3 d, float& t0, fl
 struct IndexRay {
   glm::vec3 origin, direction;  // index space; |direction| is voxels per world unit
   glm::vec3 world_origin, world_direction;
+  glm::vec3 inverse_direction;  // 1 / direction, for brick exits
   float t0, t1;
 };
 
@@ -77,6 +79,7 @@ IndexRay makeIndexRay(const RenderParams& p, int x, int y) {
   for (int k = 0; k < p.mode.z; ++k) clipToPlane(p.clipPlanes[k], ray.origin, ray.direction, t0, t1);
   ray.t0 = t0;
   ray.t1 = t1;
+  ray.inverse_direction = 1.0f / ray.direction;
   return ray;
 }
 
@@ -85,8 +88,10 @@ IndexRay makeIndexRay(const RenderParams& p, int x, int y) {
 template <typename T>
 class Marcher {
  public:
-  Marcher(const Volume& volume, const RenderParams& p, const TransferTable& tf, const TransferTable& tf_step)
-      : sampler_(volume), p_(p), tf_(tf), tf_step_(tf_step), noise_(blueNoise()) {
+  Marcher(const Volume& volume, const RenderParams& p, const TransferTable& tf, const TransferTable& tf_step,
+          const BrickGrid& grid, const std::vector<std::uint8_t>& occupied)
+      : sampler_(volume), p_(p), tf_(tf), tf_step_(tf_step), noise_(blueNoise()), grid_(grid), occupied_(occupied) {
+    skipping_ = p.mode.w != 0 && !occupied.empty();
     step_ = p.dims.w;
     nearest_ = p.mode.y == kInterpNearest;
     shading_ = p.shadingControl.w != 0.0f;
@@ -116,7 +121,25 @@ class Marcher {
   }
 
  private:
-  float value(glm::vec3 p) const { return sampler_.sample(p, nearest_); }
+  [[gnu::always_inline]] float value(glm::vec3 p) const { return sampler_.sample(p, nearest_); }
+
+  // When `pos` (sample k's position) lies in an unoccupied brick: the index of the
+  // first sample past that brick (> k). Otherwise -1.
+  [[gnu::always_inline]] int skipFrom(const IndexRay& ray, glm::vec3 pos, int k, float j) const {
+    glm::vec3 c = sampler_.clampToCentres(pos);
+    glm::ivec3 b(int(c.x) >> kBrickShift, int(c.y) >> kBrickShift, int(c.z) >> kBrickShift);
+    if (occupied_[grid_.index(b)]) return -1;
+    float t_exit = std::numeric_limits<float>::infinity();
+    for (int a = 0; a < 3; ++a) {
+      float d = ray.direction[a];
+      if (d > 0.0f)
+        t_exit = std::min(t_exit, (float((b[a] + 1) << kBrickShift) - ray.origin[a]) * ray.inverse_direction[a]);
+      else if (d < 0.0f)
+        t_exit = std::min(t_exit, (float(b[a] << kBrickShift) - ray.origin[a]) * ray.inverse_direction[a]);
+    }
+    float next = std::ceil((t_exit - ray.t0) / step_ - j);
+    return next > float(k) ? int(std::min(next, 1e8f)) : k + 1;
+  }
 
   // Number of samples t0 + (k + j)·Δ below t1.
   int sampleCount(const IndexRay& ray, float j) const {
@@ -145,10 +168,17 @@ class Marcher {
     glm::vec3 color(0.0f);
     float alpha = 0.0f;
     const float early_exit = p_.march.x, threshold = p_.shadingControl.x;
-    int k = 0;
-    for (; k < n; ++k) {
+    std::uint64_t taken = 0;
+    for (int k = 0; k < n; ++k) {
       float t = ray.t0 + (float(k) + j) * step_;
       glm::vec3 pos = ray.origin + t * ray.direction;
+      if (skipping_) {
+        if (int next = skipFrom(ray, pos, k, j); next >= 0) {
+          k = next - 1;
+          continue;
+        }
+      }
+      ++taken;
       float v = value(pos);
       glm::vec4 c = tf_step_.lookup(v);
       if (c.a <= 0.0f) continue;
@@ -157,12 +187,9 @@ class Marcher {
       float w = (1.0f - alpha) * c.a;
       color += w * rgb;
       alpha += w;
-      if (alpha >= early_exit) {
-        ++k;
-        break;
-      }
+      if (alpha >= early_exit) break;
     }
-    samples += std::uint64_t(k);
+    samples += taken;
     return glm::vec4(color, alpha);
   }
 
@@ -170,17 +197,22 @@ class Marcher {
     int n = sampleCount(ray, j);
     float acc = 0.0f;  // the lab's samples are grey (s, s, s, s): C and A stay equal
     const float weight = p_.march.z, early_exit = p_.march.x;
-    int k = 0;
-    for (; k < n; ++k) {
+    std::uint64_t taken = 0;
+    for (int k = 0; k < n; ++k) {
       float t = ray.t0 + (float(k) + j) * step_;
-      float s = glm::clamp((value(ray.origin + t * ray.direction) - p_.tfRange.x) * p_.tfRange.z, 0.0f, 1.0f);
-      acc += weight * (1.0f - acc) * s;
-      if (acc >= early_exit) {
-        ++k;
-        break;
+      glm::vec3 pos = ray.origin + t * ray.direction;
+      if (skipping_) {
+        if (int next = skipFrom(ray, pos, k, j); next >= 0) {
+          k = next - 1;
+          continue;
+        }
       }
+      ++taken;
+      float s = glm::clamp((value(pos) - p_.tfRange.x) * p_.tfRange.z, 0.0f, 1.0f);
+      acc += weight * (1.0f - acc) * s;
+      if (acc >= early_exit) break;
     }
-    samples += std::uint64_t(k);
+    samples += taken;
     return glm::vec4(acc);
   }
 
@@ -211,17 +243,25 @@ class Marcher {
     if (v_prev >= iso) {
       t_hit = ray.t0;  // the ray enters inside the surface (e.g. on a clip plane)
     } else {
+      std::uint64_t taken = 0;
       for (int k = 0; k < n; ++k) {
         float t = ray.t0 + (float(k) + j) * step_;
-        float v = value(ray.origin + t * ray.direction);
-        if (v >= iso) {
-          samples += std::uint64_t(k + 1);
+        glm::vec3 pos = ray.origin + t * ray.direction;
+        if (skipping_) {
+          if (int next = skipFrom(ray, pos, k, j); next >= 0) {
+            k = next - 1;
+            continue;
+          }
+        }
+        ++taken;
+        if (value(pos) >= iso) {
+          // The previous lattice sample (taken or skipped: both lie below iso) brackets the hit.
+          if (k > 0) t_prev = ray.t0 + (float(k - 1) + j) * step_;
           t_hit = bisect(ray, t_prev, t, iso);
           break;
         }
-        t_prev = t;
       }
-      if (t_hit < 0.0f) samples += std::uint64_t(n);
+      samples += taken;
     }
     if (t_hit < 0.0f) return glm::vec4(0.0f);
     glm::vec3 rgb(tf_.lookup(iso));
@@ -246,8 +286,10 @@ class Marcher {
   const TransferTable& tf_;       // as baked: MIP, MinIP, average, isosurface
   const TransferTable& tf_step_;  // alpha corrected for the step: composite
   const std::array<float, kBlueNoiseSize * kBlueNoiseSize>& noise_;
+  const BrickGrid& grid_;
+  const std::vector<std::uint8_t>& occupied_;
   float step_;
-  bool nearest_, shading_, headlight_;
+  bool nearest_, shading_, headlight_, skipping_;
   float h_;
   glm::mat3 gradient_to_world_;
 };
@@ -260,12 +302,17 @@ RayInterval primaryRay(const RenderParams& params, int x, int y) {
 }
 
 Image renderCpu(const Volume& volume, const RenderParams& params, const TransferTable& tf, int threads,
-                RenderStats* stats) {
+                RenderStats* stats, const BrickGrid* grid) {
   auto start = std::chrono::steady_clock::now();
   const int width = params.image.x, height = params.image.y;
   // Without jitter every frame is the same picture: render it once.
   const int frames = params.march.y != 0.0f ? std::max(1, params.image.z) : 1;
   TransferTable tf_step = opacityCorrected(tf, params.dims.w, params.tfRange.w);
+  BrickGrid own_grid;
+  if (!grid && params.mode.w != 0) own_grid = buildBrickGrid(volume);
+  const BrickGrid& bricks = grid ? *grid : own_grid;
+  std::vector<std::uint8_t> occupied;
+  if (params.mode.w != 0) occupied = occupancy(bricks, tf, params);
   Image image(width, height);
   std::atomic<std::uint64_t> total_samples{0};
   int thread_count = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
@@ -273,7 +320,7 @@ Image renderCpu(const Volume& volume, const RenderParams& params, const Transfer
 
   visitScalarType(volume.type, [&](auto tag) {
     using T = decltype(tag);
-    Marcher<T> marcher(volume, params, tf, tf_step);
+    Marcher<T> marcher(volume, params, tf, tf_step, bricks, occupied);
     arena.execute([&] {
       tbb::parallel_for(tbb::blocked_range2d<int>(0, height, kTileSize, 0, width, kTileSize),
                         [&](const tbb::blocked_range2d<int>& tile) {

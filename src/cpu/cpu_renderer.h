@@ -4,6 +4,7 @@
 // depends only on its own coordinates and frame index).
 #include <cstdint>
 
+#include "core/empty_space.h"
 #include "core/image.h"
 #include "core/render_params.h"
 #include "core/transfer_function.h"
@@ -18,9 +19,10 @@ struct RenderStats {
 };
 
 // `tf` is the baked table (uncorrected); the opacity correction for the step is done
-// here. threads <= 0 uses every hardware thread.
+// here. threads <= 0 uses every hardware thread. `grid`: the volume's brick grid for
+// empty-space skipping (built here when null and params.mode.w asks for skipping).
 Image renderCpu(const Volume& volume, const RenderParams& params, const TransferTable& tf, int threads = 0,
-                RenderStats* stats = nullptr);
+                RenderStats* stats = nullptr, const BrickGrid* grid = nullptr);
 
 // A ray in world space and the interval [t0, t1] where it is inside the volume box and
 // every clip half-space; empty when t0 >= t1.

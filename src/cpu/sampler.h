@@ -27,13 +27,18 @@ class VoxelSampler {
 
   float voxel(int i, int j, int k) const { return float(data_[i + j * stride_y_ + k * stride_z_]); }
 
-  float nearest(glm::vec3 p) const {
-    p = glm::clamp(p, glm::vec3(0.0f), max_);
+  [[gnu::always_inline]] glm::vec3 clampToCentres(glm::vec3 p) const {
+    return {std::min(std::max(p.x, 0.0f), max_.x), std::min(std::max(p.y, 0.0f), max_.y),
+            std::min(std::max(p.z, 0.0f), max_.z)};
+  }
+
+  [[gnu::always_inline]] float nearest(glm::vec3 p) const {
+    p = clampToCentres(p);
     return voxel(int(p.x + 0.5f), int(p.y + 0.5f), int(p.z + 0.5f));
   }
 
-  float trilinear(glm::vec3 p) const {
-    p = glm::clamp(p, glm::vec3(0.0f), max_);
+  [[gnu::always_inline]] float trilinear(glm::vec3 p) const {
+    p = clampToCentres(p);
     int i = std::min(int(p.x), nx_ - 1), j = std::min(int(p.y), ny_ - 1), k = std::min(int(p.z), nz_ - 1);
     float fx = p.x - float(i), fy = p.y - float(j), fz = p.z - float(k);
     // Neighbour offsets, zero at the upper border so that the clamped sample reads
@@ -47,7 +52,7 @@ class VoxelSampler {
     return lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz);
   }
 
-  float sample(glm::vec3 p, bool nearest_neighbour) const { return nearest_neighbour ? nearest(p) : trilinear(p); }
+  [[gnu::always_inline]] float sample(glm::vec3 p, bool nearest_neighbour) const { return nearest_neighbour ? nearest(p) : trilinear(p); }
 
  private:
   static float lerp(float a, float b, float t) { return a + (b - a) * t; }

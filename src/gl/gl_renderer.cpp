@@ -7,6 +7,7 @@
 #include <epoxy/gl.h>
 
 #include "core/blue_noise.h"
+#include "core/empty_space.h"
 #include "core/error.h"
 #include "gl/shaders.h"
 
@@ -117,7 +118,8 @@ GLuint makeTransferTexture() {
 
 struct GlRenderer::State {
   GLuint program = 0, vao = 0, params_buffer = 0, sample_buffer = 0;
-  GLuint volume = 0, tf = 0, tf_step = 0, noise = 0;
+  GLuint volume = 0, tf = 0, tf_step = 0, noise = 0, occupancy = 0;
+  BrickGrid bricks;  // of the current volume, for the occupancy of each TF
   GLuint framebuffer = 0, color = 0;
   int width = 0, height = 0, frames = 0;
   TextureFormat format{};
@@ -145,8 +147,8 @@ GlRenderer::GlRenderer() : state_(std::make_unique<State>()) {
 
 GlRenderer::~GlRenderer() {
   State& s = *state_;
-  GLuint textures[] = {s.volume, s.tf, s.tf_step, s.noise, s.color};
-  glDeleteTextures(5, textures);
+  GLuint textures[] = {s.volume, s.tf, s.tf_step, s.noise, s.color, s.occupancy};
+  glDeleteTextures(6, textures);
   GLuint buffers[] = {s.params_buffer, s.sample_buffer};
   glDeleteBuffers(2, buffers);
   glDeleteFramebuffers(1, &s.framebuffer);
@@ -187,6 +189,13 @@ void GlRenderer::setVolume(const Volume& volume) {
   glDeleteTextures(1, &s.volume);
   s.volume = tex;
   s.format = format;
+  s.bricks = buildBrickGrid(volume);
+  glDeleteTextures(1, &s.occupancy);
+  glCreateTextures(GL_TEXTURE_3D, 1, &s.occupancy);
+  glTextureStorage3D(s.occupancy, 1, GL_R8UI, s.bricks.bricks.x, s.bricks.bricks.y, s.bricks.bricks.z);
+  // An integer texture is incomplete (reads 0) under the default mipmap filter.
+  glTextureParameteri(s.occupancy, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+  glTextureParameteri(s.occupancy, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
 }
 
 void GlRenderer::setTransferFunction(const TransferTable& table, const RenderParams& params) {
@@ -194,6 +203,12 @@ void GlRenderer::setTransferFunction(const TransferTable& table, const RenderPar
   TransferTable corrected = opacityCorrected(table, params.dims.w, params.tfRange.w);
   glTextureSubImage2D(s.tf, 0, 0, 0, TransferTable::kSize, 1, GL_RGBA, GL_FLOAT, table.rgba.data());
   glTextureSubImage2D(s.tf_step, 0, 0, 0, TransferTable::kSize, 1, GL_RGBA, GL_FLOAT, corrected.rgba.data());
+  if (s.occupancy) {
+    std::vector<std::uint8_t> occupied = occupancy(s.bricks, table, params);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    glTextureSubImage3D(s.occupancy, 0, 0, 0, 0, s.bricks.bricks.x, s.bricks.bricks.y, s.bricks.bricks.z,
+                        GL_RED_INTEGER, GL_UNSIGNED_BYTE, occupied.data());
+  }
 }
 
 void GlRenderer::clearAccumulation(int width, int height) {
@@ -248,6 +263,7 @@ void GlRenderer::addFrame(const RenderParams& params, int frame) {
   glBindTextureUnit(1, s.tf);
   glBindTextureUnit(2, s.tf_step);
   glBindTextureUnit(3, s.noise);
+  glBindTextureUnit(4, s.occupancy);
   glBindVertexArray(s.vao);
   glDrawArrays(GL_TRIANGLES, 0, 3);
   glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);

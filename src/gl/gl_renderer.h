@@ -28,7 +28,9 @@ class GlRenderer {
   // 8 and 16-bit). Throws Error (and keeps the previous volume) when it exceeds the GL
   // texture size limit or GPU memory.
   void setVolume(const Volume& volume);
-  // Uploads the raw table and its copy corrected for the step of `params`.
+  // Uploads the raw table, its copy corrected for the step of `params`, and the brick
+  // occupancy for empty-space skipping under this TF and mode. Call after setVolume,
+  // and again whenever the TF, mode, step or iso value changes.
   void setTransferFunction(const TransferTable& table, const RenderParams& params);
 
   // Progressive rendering into an internal float target of params.image size:

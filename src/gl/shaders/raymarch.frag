@@ -13,6 +13,8 @@
 //  - Values: trilinear / nearest in index space, clamped to the border, mapped to data
 //    units by u_valueScale / u_valueOffset (the texture unit's filter along the ray,
 //    a written-out exact filter for the isosurface search; see valueExact).
+//  - Empty-space skipping (core/empty_space.h): a sample in an unoccupied brick jumps to
+//    the first lattice sample past the brick; skipped samples are not counted.
 //  - TF: 4096-entry tables over [lo, hi], entry i at lo + i (hi-lo)/4095;
 //    u_tfStep holds the alpha corrected for Δ (composite), u_tf the raw one.
 layout(std140, binding = 0) uniform RenderParamsBlock {
@@ -42,6 +44,7 @@ layout(binding = 0) uniform sampler3D u_volume;
 layout(binding = 1) uniform sampler2D u_tf;
 layout(binding = 2) uniform sampler2D u_tfStep;
 layout(binding = 3) uniform sampler2D u_noise;
+layout(binding = 4) uniform usampler3D u_occupancy;  // 1 per 8^3 brick that may contribute
 uniform float u_valueScale;
 uniform float u_valueOffset;
 uniform int u_frame;
@@ -55,6 +58,7 @@ const int kTfSize = 4096;
 
 vec3 g_origin, g_dir, g_worldOrigin, g_worldDir;
 vec3 g_invDims, g_texOrigin, g_texDir;  // texture = (index + 0.5) / n
+vec3 g_invDir;
 float g_t0, g_t1;
 uint g_samples = 0u;
 
@@ -136,6 +140,25 @@ void setupRay(int x, int y) {
   g_invDims = 1.0 / P.dims.xyz;
   g_texOrigin = (g_origin + 0.5) * g_invDims;
   g_texDir = g_dir * g_invDims;
+  g_invDir = 1.0 / g_dir;
+}
+
+const int kBrickShift = 3;
+
+// When sample k (at index-space position pos) lies in an unoccupied brick: the index of
+// the first sample past the brick (> k); otherwise -1. Same arithmetic as the CPU.
+int skipFrom(vec3 pos, int k, float j) {
+  if (P.mode.w == 0) return -1;
+  ivec3 b = ivec3(clamp(pos, vec3(0.0), P.dims.xyz - 1.0)) >> kBrickShift;
+  if (texelFetch(u_occupancy, b, 0).r != 0u) return -1;
+  float tExit = 1.0 / 0.0;
+  for (int a = 0; a < 3; ++a) {
+    float d = g_dir[a];
+    if (d > 0.0) tExit = min(tExit, (float((b[a] + 1) << kBrickShift) - g_origin[a]) * g_invDir[a]);
+    else if (d < 0.0) tExit = min(tExit, (float(b[a] << kBrickShift) - g_origin[a]) * g_invDir[a]);
+  }
+  float next = ceil((tExit - g_t0) / P.dims.w - j);
+  return next > float(k) ? int(min(next, 1e8)) : k + 1;
 }
 
 int sampleCount(float j) {
@@ -164,9 +187,14 @@ vec4 composite(float j) {
   vec3 color = vec3(0.0);
   float alpha = 0.0;
   bool shading = P.shadingControl.w != 0.0;
-  int k = 0;
-  for (; k < n; ++k) {
+  for (int k = 0; k < n; ++k) {
     float t = g_t0 + (float(k) + j) * P.dims.w;
+    int next = skipFrom(g_origin + t * g_dir, k, j);
+    if (next >= 0) {
+      k = next - 1;
+      continue;
+    }
+    ++g_samples;
     float v = sampleAt(t);
     vec4 c = lookup(u_tfStep, v);
     if (c.a <= 0.0) continue;
@@ -175,29 +203,26 @@ vec4 composite(float j) {
     float w = (1.0 - alpha) * c.a;
     color += w * rgb;
     alpha += w;
-    if (alpha >= P.march.x) {
-      ++k;
-      break;
-    }
+    if (alpha >= P.march.x) break;
   }
-  g_samples += uint(k);
   return vec4(color, alpha);
 }
 
 vec4 accumulate(float j) {
   int n = sampleCount(j);
   float acc = 0.0;
-  int k = 0;
-  for (; k < n; ++k) {
+  for (int k = 0; k < n; ++k) {
     float t = g_t0 + (float(k) + j) * P.dims.w;
+    int next = skipFrom(g_origin + t * g_dir, k, j);
+    if (next >= 0) {
+      k = next - 1;
+      continue;
+    }
+    ++g_samples;
     float s = clamp((sampleAt(t) - P.tfRange.x) * P.tfRange.z, 0.0, 1.0);
     acc += P.march.z * (1.0 - acc) * s;
-    if (acc >= P.march.x) {
-      ++k;
-      break;
-    }
+    if (acc >= P.march.x) break;
   }
-  g_samples += uint(k);
   return vec4(acc);
 }
 
@@ -236,14 +261,20 @@ vec4 isosurface(float j) {
   } else {
     for (int k = 0; k < n; ++k) {
       float t = g_t0 + (float(k) + j) * P.dims.w;
-      if (valueExact(g_origin + t * g_dir) >= iso) {
-        g_samples += uint(k + 1);
+      vec3 pos = g_origin + t * g_dir;
+      int next = skipFrom(pos, k, j);
+      if (next >= 0) {
+        k = next - 1;
+        continue;
+      }
+      ++g_samples;
+      if (valueExact(pos) >= iso) {
+        // The previous lattice sample (taken or skipped: both lie below iso) brackets the hit.
+        if (k > 0) tPrev = g_t0 + (float(k - 1) + j) * P.dims.w;
         tHit = bisect(tPrev, t, iso);
         break;
       }
-      tPrev = t;
     }
-    if (tHit < 0.0) g_samples += uint(n);
   }
   if (tHit < 0.0) return vec4(0.0);
   vec3 rgb = lookup(u_tf, iso).rgb;

@@ -1,0 +1,107 @@
+// Empty-space skipping must leave the picture unchanged and take fewer samples.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "core/empty_space.h"
+#include "core/image.h"
+#include "test_support.h"
+
+using namespace voxray;
+using namespace voxray::test;
+
+namespace {
+
+// Two blobs in a large empty box, with a thin shell: much empty space, sharp edges.
+Volume sparseVolume() {
+  return proceduralVolume({70, 50, 41}, [](int i, int j, int k) {
+    double a = std::sqrt((i - 20.0) * (i - 20.0) + (j - 25.0) * (j - 25.0) + (k - 20.0) * (k - 20.0));
+    double b = std::sqrt((i - 52.0) * (i - 52.0) + (j - 20.0) * (j - 20.0) + (k - 25.0) * (k - 25.0));
+    double v = std::max(0.0, 100.0 - 9.0 * a) + (std::abs(b - 9.0) < 1.0 ? 80.0 : 0.0);
+    return float(v);
+  });
+}
+
+Image renderWithSkipping(const Volume& v, const Scene& s, bool skip, RenderStats* stats) {
+  RenderParams params = makeRenderParams(s, v);
+  params.mode.w = skip ? 1 : 0;
+  return renderCpu(v, params, bakeTransferFunction(s.tf, v.range), 0, stats);
+}
+
+}  // namespace
+
+TEST(EmptySpace, BrickRangesCoverEveryVoxelASampleInTheBrickCanRead) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-50.0f, 50.0f);
+  Volume v = proceduralVolume({19, 17, 10}, [&](int, int, int) { return u(rng); });
+  BrickGrid grid = buildBrickGrid(v);
+  EXPECT_EQ(grid.bricks, glm::ivec3(3, 3, 2));
+  for (int bz = 0; bz < 2; ++bz)
+    for (int by = 0; by < 3; ++by)
+      for (int bx = 0; bx < 3; ++bx) {
+        float lo = 1e9f, hi = -1e9f;
+        for (int k = std::max(0, bz * 8 - 1); k <= std::min(9, bz * 8 + 8); ++k)
+          for (int j = std::max(0, by * 8 - 1); j <= std::min(16, by * 8 + 8); ++j)
+            for (int i = std::max(0, bx * 8 - 1); i <= std::min(18, bx * 8 + 8); ++i) {
+              lo = std::min(lo, float(v.voxelValue(i, j, k)));
+              hi = std::max(hi, float(v.voxelValue(i, j, k)));
+            }
+        glm::vec2 r = grid.range[grid.index({bx, by, bz})];
+        EXPECT_EQ(r.x, lo) << bx << by << bz;
+        EXPECT_EQ(r.y, hi) << bx << by << bz;
+      }
+}
+
+TEST(EmptySpace, SkippingDoesNotChangeThePicture) {
+  Volume v = sparseVolume();
+  struct Case {
+    RenderMode mode;
+    bool shading;
+    bool clip;
+  };
+  for (Case c : {Case{RenderMode::composite, false, false}, Case{RenderMode::composite, true, true},
+                 Case{RenderMode::accumulate, false, false}, Case{RenderMode::isosurface, true, false},
+                 Case{RenderMode::isosurface, false, true}}) {
+    Scene s;
+    s.render.mode = c.mode;
+    s.render.iso_value = 50.0;
+    s.shading.enabled = c.shading;
+    s.tf.opacity_points = {{0.0, 0.0}, {30.0, 0.0}, {100.0, 0.4}};
+    if (c.clip) s.clip.planes = {{0.2, 1.0, 0.1, -0.55}};
+    s.image.width = 72;
+    s.image.height = 54;
+    RenderStats all, skipped;
+    auto a = toRgba8(renderWithSkipping(v, s, false, &all));
+    auto b = toRgba8(renderWithSkipping(v, s, true, &skipped));
+    EXPECT_GT(psnr(a, b), 60.0) << renderModeName(c.mode);
+    std::printf("  skipping %-10s %s: %.1f dB, samples %llu -> %llu\n", renderModeName(c.mode), c.clip ? "clip" : "    ",
+                psnr(a, b), (unsigned long long)all.samples, (unsigned long long)skipped.samples);
+    EXPECT_LT(skipped.samples, all.samples / 2) << renderModeName(c.mode) << ": skipping saved too little";
+    int lit = 0;
+    for (std::size_t i = 0; i < a.size(); i += 4) lit += a[i] + a[i + 1] + a[i + 2] > 20;
+    EXPECT_GT(lit, 80) << "the test scene must show something";
+  }
+}
+
+TEST(EmptySpace, OccupancyFollowsTheTransferFunction) {
+  Volume v = sparseVolume();
+  BrickGrid grid = buildBrickGrid(v);
+  Scene s;
+  s.tf.opacity_points = {{0.0, 0.0}, {30.0, 0.0}, {100.0, 0.4}};
+  RenderParams p = makeRenderParams(s, v);
+  auto some = occupancy(grid, bakeTransferFunction(s.tf, v.range), p);
+  s.tf.opacity_points = {{0.0, 0.0}, {90.0, 0.0}, {100.0, 0.4}};
+  auto fewer = occupancy(grid, bakeTransferFunction(s.tf, v.range), p);
+  s.tf.opacity_points = {{0.0, 0.1}, {100.0, 0.1}};
+  auto all = occupancy(grid, bakeTransferFunction(s.tf, v.range), p);
+  auto count = [](const std::vector<std::uint8_t>& o) { return std::count(o.begin(), o.end(), 1); };
+  EXPECT_GT(count(some), 0);
+  EXPECT_LT(count(some), std::ptrdiff_t(some.size()) / 2);
+  EXPECT_LT(count(fewer), count(some));
+  EXPECT_EQ(count(all), std::ptrdiff_t(all.size()));
+  s.render.mode = RenderMode::mip;  // needs every sample
+  auto mip = occupancy(grid, bakeTransferFunction(s.tf, v.range), makeRenderParams(s, v));
+  EXPECT_EQ(count(mip), std::ptrdiff_t(mip.size()));
+}
