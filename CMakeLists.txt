@@ -26,8 +26,19 @@ find_library(TEEM_LIBRARY teem REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 
+# The blue-noise table is computed at build time (see src/core/blue_noise_generator.cpp).
+add_executable(voxray_blue_noise_generator src/core/blue_noise_generator.cpp)
+target_include_directories(voxray_blue_noise_generator PRIVATE src)
+add_custom_command(
+  OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/generated/core/blue_noise_table.h
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_CURRENT_BINARY_DIR}/generated/core
+  COMMAND voxray_blue_noise_generator ${CMAKE_CURRENT_BINARY_DIR}/generated/core/blue_noise_table.h
+  DEPENDS voxray_blue_noise_generator
+  COMMENT "Generating the blue-noise table")
+
 # core: volume, transfer function, camera, scene, image. No GL, no file formats.
 add_library(voxray_core STATIC
+  ${CMAKE_CURRENT_BINARY_DIR}/generated/core/blue_noise_table.h
   src/core/volume.cpp
   src/core/scene.cpp
   src/core/transfer_function.cpp
@@ -36,7 +47,7 @@ add_library(voxray_core STATIC
   src/core/image.cpp
   src/core/empty_space.cpp
 )
-target_include_directories(voxray_core PUBLIC src)
+target_include_directories(voxray_core PUBLIC src PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(voxray_core PUBLIC glm::glm nlohmann_json::nlohmann_json)
 
 # io: volume loaders, PNG, scene and preset files.

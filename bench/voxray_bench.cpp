@@ -55,6 +55,7 @@ int main(int argc, char** argv) {
       gl->setVolume(volume);
       gl->setTransferFunction(table, params);
     }
+    BrickGrid grid = buildBrickGrid(volume);  // once per volume, as the viewer does
     std::vector<double> ms;
     std::uint64_t samples = 0;
     int used_threads = 1;
@@ -67,7 +68,7 @@ int main(int argc, char** argv) {
         samples = stats.samples;
       } else {
         RenderStats stats;
-        last = renderCpu(volume, params, table, threads, &stats);
+        last = renderCpu(volume, params, table, threads, &stats, &grid);
         samples = stats.samples;
         used_threads = stats.threads;
       }

@@ -420,3 +420,13 @@ TEST(Render, DefaultCameraFitsTheWholeVolume) {
   s.camera.position = glm::dvec3(14.5, 9.5, 200.0);
   EXPECT_GT(covered(s).y, 100);
 }
+
+TEST(Sampler, SingleVoxelAxesReadTheirOnlySlice) {
+  Volume v = proceduralVolume({4, 3, 1}, [](int i, int j, int) { return float(10 * i + j); });
+  VoxelSampler<float> sampler(v);
+  EXPECT_FLOAT_EQ(sampler.trilinear({1.5f, 1.0f, 0.0f}), 16.0f);
+  EXPECT_FLOAT_EQ(sampler.trilinear({1.5f, 1.0f, 0.4f}), 16.0f);   // clamped to the one slice
+  EXPECT_FLOAT_EQ(sampler.trilinear({3.0f, 2.0f, -0.3f}), 32.0f);  // the far corner
+  Volume one = proceduralVolume({1, 1, 1}, [](int, int, int) { return 7.0f; });
+  EXPECT_FLOAT_EQ(VoxelSampler<float>(one).trilinear({0.3f, -0.2f, 0.1f}), 7.0f);
+}

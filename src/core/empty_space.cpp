@@ -33,7 +33,9 @@ BrickGrid buildBrickGrid(const Volume& volume) {
           float lo = std::numeric_limits<float>::infinity(), hi = -lo;
           for (int i = i0; i < i1; ++i) {
             float x = float(row[i]);
-            if (!std::isfinite(x)) continue;
+            if constexpr (std::is_floating_point_v<T>) {
+              if (!std::isfinite(x)) continue;  // NaN and Inf never show (DESIGN: skipped)
+            }
             lo = std::min(lo, x);
             hi = std::max(hi, x);
           }

@@ -123,12 +123,13 @@ class Marcher {
  private:
   [[gnu::always_inline]] float value(glm::vec3 p) const { return sampler_.sample(p, nearest_); }
 
-  // When `pos` (sample k's position) lies in an unoccupied brick: the index of the
-  // first sample past that brick (> k). Otherwise -1.
-  [[gnu::always_inline]] int skipFrom(const IndexRay& ray, glm::vec3 pos, int k, float j) const {
+  // Empty-space skipping, checked once per brick a ray enters: when sample k (at `pos`)
+  // lies in an unoccupied brick, returns the first sample index past the brick (> k);
+  // otherwise returns -1 and sets `brick_end` to the t where the ray leaves the brick,
+  // so that the samples before it need no check.
+  [[gnu::always_inline]] int skipFrom(const IndexRay& ray, glm::vec3 pos, int k, float j, float& brick_end) const {
     glm::vec3 c = sampler_.clampToCentres(pos);
     glm::ivec3 b(int(c.x) >> kBrickShift, int(c.y) >> kBrickShift, int(c.z) >> kBrickShift);
-    if (occupied_[grid_.index(b)]) return -1;
     float t_exit = std::numeric_limits<float>::infinity();
     for (int a = 0; a < 3; ++a) {
       float d = ray.direction[a];
@@ -136,6 +137,10 @@ class Marcher {
         t_exit = std::min(t_exit, (float((b[a] + 1) << kBrickShift) - ray.origin[a]) * ray.inverse_direction[a]);
       else if (d < 0.0f)
         t_exit = std::min(t_exit, (float(b[a] << kBrickShift) - ray.origin[a]) * ray.inverse_direction[a]);
+    }
+    if (occupied_[grid_.index(b)]) {
+      brick_end = t_exit;
+      return -1;
     }
     float next = std::ceil((t_exit - ray.t0) / step_ - j);
     return next > float(k) ? int(std::min(next, 1e8f)) : k + 1;
@@ -169,11 +174,12 @@ class Marcher {
     float alpha = 0.0f;
     const float early_exit = p_.march.x, threshold = p_.shadingControl.x;
     std::uint64_t taken = 0;
+    float brick_end = -1.0f;
     for (int k = 0; k < n; ++k) {
       float t = ray.t0 + (float(k) + j) * step_;
       glm::vec3 pos = ray.origin + t * ray.direction;
-      if (skipping_) {
-        if (int next = skipFrom(ray, pos, k, j); next >= 0) {
+      if (skipping_ && t >= brick_end) {
+        if (int next = skipFrom(ray, pos, k, j, brick_end); next >= 0) {
           k = next - 1;
           continue;
         }
@@ -198,11 +204,12 @@ class Marcher {
     float acc = 0.0f;  // the lab's samples are grey (s, s, s, s): C and A stay equal
     const float weight = p_.march.z, early_exit = p_.march.x;
     std::uint64_t taken = 0;
+    float brick_end = -1.0f;
     for (int k = 0; k < n; ++k) {
       float t = ray.t0 + (float(k) + j) * step_;
       glm::vec3 pos = ray.origin + t * ray.direction;
-      if (skipping_) {
-        if (int next = skipFrom(ray, pos, k, j); next >= 0) {
+      if (skipping_ && t >= brick_end) {
+        if (int next = skipFrom(ray, pos, k, j, brick_end); next >= 0) {
           k = next - 1;
           continue;
         }
@@ -244,11 +251,12 @@ class Marcher {
       t_hit = ray.t0;  // the ray enters inside the surface (e.g. on a clip plane)
     } else {
       std::uint64_t taken = 0;
+      float brick_end = -1.0f;
       for (int k = 0; k < n; ++k) {
         float t = ray.t0 + (float(k) + j) * step_;
         glm::vec3 pos = ray.origin + t * ray.direction;
-        if (skipping_) {
-          if (int next = skipFrom(ray, pos, k, j); next >= 0) {
+        if (skipping_ && t >= brick_end) {
+          if (int next = skipFrom(ray, pos, k, j, brick_end); next >= 0) {
             k = next - 1;
             continue;
           }

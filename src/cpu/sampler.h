@@ -18,12 +18,18 @@ class VoxelSampler {
  public:
   explicit VoxelSampler(const Volume& volume)
       : data_(volume.voxels<T>()),
-        nx_(int(volume.dims[0])),
-        ny_(int(volume.dims[1])),
-        nz_(int(volume.dims[2])),
         stride_y_(std::int64_t(volume.dims[0])),
         stride_z_(std::int64_t(volume.dims[0]) * volume.dims[1]),
-        max_(float(volume.dims[0] - 1), float(volume.dims[1] - 1), float(volume.dims[2] - 1)) {}
+        max_(float(volume.dims[0] - 1), float(volume.dims[1] - 1), float(volume.dims[2] - 1)) {
+    // The lower corner of a trilinear cell stops one voxel short of the border, so the
+    // upper neighbour always exists and no per-sample select is needed: at p = n - 1 the
+    // cell [n-2, n-1] with weight 1 gives the border voxel. A 1-voxel axis has no upper
+    // neighbour: its offset is 0.
+    for (int a = 0; a < 3; ++a) lower_max_[a] = int(std::max<std::int64_t>(volume.dims[a] - 2, 0));
+    dx_ = volume.dims[0] > 1 ? 1 : 0;
+    dy_ = volume.dims[1] > 1 ? stride_y_ : 0;
+    dz_ = volume.dims[2] > 1 ? stride_z_ : 0;
+  }
 
   float voxel(int i, int j, int k) const { return float(data_[i + j * stride_y_ + k * stride_z_]); }
 
@@ -39,11 +45,9 @@ class VoxelSampler {
 
   [[gnu::always_inline]] float trilinear(glm::vec3 p) const {
     p = clampToCentres(p);
-    int i = std::min(int(p.x), nx_ - 1), j = std::min(int(p.y), ny_ - 1), k = std::min(int(p.z), nz_ - 1);
+    int i = std::min(int(p.x), lower_max_.x), j = std::min(int(p.y), lower_max_.y), k = std::min(int(p.z), lower_max_.z);
     float fx = p.x - float(i), fy = p.y - float(j), fz = p.z - float(k);
-    // Neighbour offsets, zero at the upper border so that the clamped sample reads
-    // the border voxel instead of walking off the array.
-    std::int64_t dx = i + 1 < nx_ ? 1 : 0, dy = j + 1 < ny_ ? stride_y_ : 0, dz = k + 1 < nz_ ? stride_z_ : 0;
+    const std::int64_t dx = dx_, dy = dy_, dz = dz_;
     const T* b = data_ + i + j * stride_y_ + k * stride_z_;
     float c00 = lerp(float(b[0]), float(b[dx]), fx);
     float c10 = lerp(float(b[dy]), float(b[dy + dx]), fx);
@@ -58,9 +62,10 @@ class VoxelSampler {
   static float lerp(float a, float b, float t) { return a + (b - a) * t; }
 
   const T* data_;
-  int nx_, ny_, nz_;
   std::int64_t stride_y_, stride_z_;
+  std::int64_t dx_ = 0, dy_ = 0, dz_ = 0;  // offsets of the upper neighbours
   glm::vec3 max_;
+  glm::ivec3 lower_max_{0};
 };
 
 }  // namespace voxray
