@@ -25,13 +25,24 @@ void main() {
 // over a checkerboard is C + (1 - A) * checker.
 const char* kFragment = R"(#version 450 core
 layout(binding = 0) uniform sampler2D u_sum;
-uniform float u_scale;     // 1 / frame count
+layout(binding = 1) uniform sampler2D u_preview;
 uniform vec2 u_viewport;   // framebuffer size in pixels
+uniform int u_frames;      // complete frames in every pixel of u_sum
+uniform ivec4 u_tiles;     // x: tile size (pixels), y: tiles across, z: tiles down, w: tiles done
+uniform bool u_hasPreview;
 layout(location = 0) out vec4 o_color;
 void main() {
+  vec2 uv = gl_FragCoord.xy / u_viewport;
+  // Which tile of the pass in progress this pixel lies in (tiles count from the top row).
+  ivec2 texel = ivec2(uv * vec2(textureSize(u_sum, 0)));
+  ivec2 tile = texel / u_tiles.x;
+  int index = (u_tiles.z - 1 - tile.y) * u_tiles.y + tile.x;
+  int count = u_frames + (index < u_tiles.w ? 1 : 0);
+  vec4 c = vec4(0.0);
+  if (count > 0) c = texture(u_sum, uv) / float(count);
+  else if (u_hasPreview) c = texture(u_preview, uv);
   ivec2 cell = ivec2(gl_FragCoord.xy) / 12;
   float checker = ((cell.x + cell.y) & 1) == 0 ? 0.22 : 0.30;
-  vec4 c = texture(u_sum, gl_FragCoord.xy / vec2(u_viewport)) * u_scale;
   o_color = vec4(c.rgb + (1.0 - c.a) * vec3(checker), 1.0);
 }
 )";
@@ -69,8 +80,6 @@ DisplayPass::DisplayPass() {
   GLint ok = 0;
   glGetProgramiv(program_, GL_LINK_STATUS, &ok);
   if (!ok) throw Error("OpenGL: the viewer's display program does not link");
-  scale_location_ = glGetUniformLocation(program_, "u_scale");
-  viewport_location_ = glGetUniformLocation(program_, "u_viewport");
   glCreateVertexArrays(1, &vao_);
   // Our own sampler object: linear filtering for the scaled-up reduced-resolution
   // passes, without touching the renderer's texture parameters.
@@ -82,27 +91,45 @@ DisplayPass::DisplayPass() {
 }
 
 DisplayPass::~DisplayPass() {
+  glDeleteTextures(1, &preview_);
   glDeleteSamplers(1, &sampler_);
   glDeleteVertexArrays(1, &vao_);
   glDeleteProgram(program_);
 }
 
-void DisplayPass::draw(unsigned texture, int frames, int width, int height) {
+void DisplayPass::draw(const DisplaySource& src, int width, int height) {
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
   glViewport(0, 0, width, height);
   glDisable(GL_BLEND);
   glDisable(GL_DEPTH_TEST);
   glDisable(GL_SCISSOR_TEST);
   glUseProgram(program_);
-  glUniform1f(scale_location_, frames > 0 ? 1.0f / float(frames) : 0.0f);
-  glUniform2f(viewport_location_, float(width), float(height));
-  glBindTextureUnit(0, texture);
+  glUniform2f(glGetUniformLocation(program_, "u_viewport"), float(width), float(height));
+  glUniform1i(glGetUniformLocation(program_, "u_frames"), src.frames);
+  glUniform4i(glGetUniformLocation(program_, "u_tiles"), src.tile_size, src.tiles_x, src.tiles_y, src.tiles_done);
+  glUniform1i(glGetUniformLocation(program_, "u_hasPreview"), src.preview != 0);
+  glBindTextureUnit(0, src.sum);
+  glBindTextureUnit(1, src.preview);
   glBindSampler(0, sampler_);
+  glBindSampler(1, sampler_);
   glBindVertexArray(vao_);
   glDrawArrays(GL_TRIANGLES, 0, 3);
   glBindSampler(0, 0);  // ImGui's font texture on unit 0 keeps its own filtering
+  glBindSampler(1, 0);
+  glBindTextureUnit(1, 0);
   glBindVertexArray(0);
   glUseProgram(0);
+}
+
+void DisplayPass::keepPreview(unsigned texture, int width, int height) {
+  if (width != preview_width_ || height != preview_height_ || !preview_) {
+    glDeleteTextures(1, &preview_);
+    glCreateTextures(GL_TEXTURE_2D, 1, &preview_);
+    glTextureStorage2D(preview_, 1, GL_RGBA32F, width, height);
+    preview_width_ = width;
+    preview_height_ = height;
+  }
+  glCopyImageSubData(texture, GL_TEXTURE_2D, 0, 0, 0, 0, preview_, GL_TEXTURE_2D, 0, 0, 0, 0, width, height, 1);
 }
 
 Image readAccumulation(unsigned texture, int width, int height, int frames) {

@@ -6,6 +6,16 @@
 
 namespace voxray::viewer {
 
+// What the accumulation target holds. A pass in progress is rendered tile by tile
+// (square tiles in row-major order from the top), so the pixels of the first
+// `tiles_done` tiles hold one frame more than the others.
+struct DisplaySource {
+  unsigned sum = 0;          // RGBA32F texture: sum of premultiplied frames
+  int frames = 0;            // complete frames in every pixel
+  int tile_size = 1, tiles_x = 1, tiles_y = 1, tiles_done = 0;
+  unsigned preview = 0;      // shown where no frame has landed yet (0: none)
+};
+
 class DisplayPass {
  public:
   DisplayPass();  // compiles the shaders; throws Error on failure
@@ -13,13 +23,18 @@ class DisplayPass {
   DisplayPass(const DisplayPass&) = delete;
   DisplayPass& operator=(const DisplayPass&) = delete;
 
-  // Draws `texture` (RGBA32F sum of `frames` premultiplied frames) over the whole
-  // framebuffer of width x height; transparent parts show a checkerboard.
-  void draw(unsigned texture, int frames, int width, int height);
+  // Draws the mean over the whole framebuffer of width x height; transparent parts show
+  // a checkerboard.
+  void draw(const DisplaySource& source, int width, int height);
+
+  // Keeps a copy of `texture` (RGBA32F, width x height, holding one frame) as the preview
+  // that fills in the tiles a new full-resolution pass has not reached yet.
+  void keepPreview(unsigned texture, int width, int height);
+  unsigned preview() const { return preview_; }
 
  private:
-  unsigned program_ = 0, vao_ = 0, sampler_ = 0;
-  int scale_location_ = -1, viewport_location_ = -1;
+  unsigned program_ = 0, vao_ = 0, sampler_ = 0, preview_ = 0;
+  int preview_width_ = 0, preview_height_ = 0;
 };
 
 // The mean of the `frames` frames summed in `texture` (width x height, GL's bottom-up

@@ -222,7 +222,7 @@ void drawPanels(Scene& edit, const Session& session, const RecentFiles& recent, 
   ImGui::End();
 
   if (!session.hasVolume()) return;
-  const float tf_height = 330.0f;
+  const float tf_height = 340.0f;
   ImGui::SetNextWindowPos(ImVec2(kPanelWidth + 16, display.y - tf_height - 8), ImGuiCond_FirstUseEver);
   ImGui::SetNextWindowSize(ImVec2(std::max(300.0f, display.x - kPanelWidth - 24), tf_height), ImGuiCond_FirstUseEver);
   ImGui::SetNextWindowBgAlpha(0.85f);
@@ -266,7 +266,11 @@ void drawOverlays(const Session& session, UiState& ui, const ViewStats& stats) {
                                    ImGuiWindowFlags_NoNav | ImGuiWindowFlags_NoMove;
   if (ImGui::Begin("##stats", nullptr, overlay)) {
     if (session.hasVolume()) {
-      ImGui::Text("%.1f ms/frame   frame %d/%d", stats.frame_ms, stats.frames, stats.target);
+      if (stats.progress > 0.0)
+        ImGui::Text("%.1f ms/frame   frame %d/%d (%d%%)", stats.frame_ms, stats.frames, stats.target,
+                    int(stats.progress * 100.0));
+      else
+        ImGui::Text("%.1f ms/frame   frame %d/%d", stats.frame_ms, stats.frames, stats.target);
       if (stats.scale > 1)
         ImGui::Text("%d x %d (1/%d while moving)", stats.width, stats.height, stats.scale);
       else

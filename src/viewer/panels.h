@@ -15,7 +15,8 @@ struct ViewStats {
   int frames = 0;         // frames accumulated in the image on screen
   int target = 0;         // frames the refinement stops at
   int width = 0, height = 0;  // resolution of the image on screen
-  int scale = 1;          // 1: full resolution; 2, 4, 8: reduced while interacting
+  int scale = 1;          // 1: full resolution; 2, 4, 8, 16: reduced while interacting
+  double progress = 0.0;  // share of the frame in progress already rendered (tiled)
 };
 
 struct UiState {

@@ -14,7 +14,7 @@ namespace voxray::viewer {
 
 namespace {
 
-constexpr float kCurveHeight = 150.0f;
+constexpr float kCurveHeight = 110.0f;
 constexpr float kStripHeight = 18.0f;
 constexpr float kStripGap = 4.0f;
 constexpr float kPickRadius = 7.0f;

@@ -1,15 +1,15 @@
 // `voxray view`: the window, the main loop and the progressive refinement.
 //
 // Each displayed frame: read input, let the panels edit a copy of the scene, apply the copy
-// if it validates (Session::applyEdit), then add at most one frame to the renderer's
-// accumulation target and show the mean of what has accumulated. While the scene keeps
-// changing, frames render at reduced resolution (and a coarser step) so the view follows
-// the mouse; once it holds still, the full-resolution image refines frame by frame.
+// if it validates (Session::applyEdit), then render what fits in a small time budget into
+// the renderer's accumulation target (see Refiner) and show the mean of what has
+// accumulated, with the ImGui panels on top.
 #include "viewer/viewer.h"
 
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -75,53 +75,113 @@ struct ImGuiContextGuard {
   }
 };
 
-// Progressive rendering: restarts when the session's revision moves, reduced while moving,
-// then full resolution with one more jittered frame per call until the target.
+// Progressive rendering. A change first shows one reduced-resolution frame (the preview;
+// repeated while the scene keeps changing). Once it holds still, the full-resolution
+// image accumulates frame after frame. A full frame is drawn tile by tile (scissored
+// addFrame calls) within a time budget per displayed frame, so even a software
+// rasterizer that needs seconds per frame keeps the window responsive; the preview fills
+// the tiles that the first frame has not reached yet.
 class Refiner {
  public:
-  void step(GlRenderer& gl, const Session& session, const UiState& ui, bool moving) {
+  void step(GlRenderer& gl, DisplayPass& display, const Session& session, const UiState& ui, bool moving,
+            bool scripted) {
     if (!session.hasVolume()) return;
     const Scene& s = session.scene();
     stats.target = s.render.jitter ? s.render.frames : 1;
     if (session.revision() != revision_) {
       revision_ = session.revision();
-      if (moving)
-        renderReduced(gl, session, ui);
-      else
-        startFull(gl, session);
-    } else if (!full_ && !moving) {
-      startFull(gl, session);
-    } else if (full_ && frames_ < stats.target) {
-      timed([&] { gl.addFrame(session.params(), frames_); });
-      ++frames_;
+      if (!scripted) {
+        renderPreview(gl, session, ui);
+        return;
+      }
+      startFull(gl, session, false);
+    } else if (mode_ == Mode::preview && !moving) {
+      display.keepPreview(gl.accumulationTexture(), stats.width, stats.height);
+      startFull(gl, session, true);
     }
-    stats.frames = gl.accumulatedFrames();
+    if (mode_ == Mode::full && passes_ < stats.target) renderTiles(gl, session, scripted);
+    stats.frames = passes_;
   }
   bool done(const Session& session) const {
-    return session.hasVolume() && full_ && revision_ == session.revision() && frames_ >= stats.target;
+    return session.hasVolume() && mode_ == Mode::full && revision_ == session.revision() && passes_ >= stats.target;
   }
+  // Complete frames in the accumulation target (what a screenshot divides by).
+  int frames() const { return passes_; }
+  DisplaySource source(const GlRenderer& gl, const DisplayPass& display) const {
+    DisplaySource src;
+    src.sum = gl.accumulationTexture();
+    if (mode_ == Mode::preview) {
+      src.frames = 1;
+      return src;
+    }
+    src.frames = passes_;
+    src.tile_size = kTile;
+    src.tiles_x = tiles_x_;
+    src.tiles_y = tiles_y_;
+    src.tiles_done = tiles_done_;
+    src.preview = has_preview_ ? display.preview() : 0;
+    return src;
+  }
+  bool hasImage() const { return mode_ != Mode::none; }
   ViewStats stats;
 
  private:
-  template <typename F>
-  void timed(F&& f) {
+  enum class Mode { none, preview, full };
+  static constexpr int kTile = 64;
+  static constexpr double kBudgetMs = 30.0;  // GPU time per displayed frame while refining
+
+  double timedMs(const std::function<void()>& f) {
     double t0 = now();
     f();
     glFinish();  // so the time is the GPU's, not the time to queue the commands
-    stats.frame_ms = (now() - t0) * 1e3;
+    return (now() - t0) * 1e3;
   }
-  void startFull(GlRenderer& gl, const Session& session) {
+  void startFull(GlRenderer& gl, const Session& session, bool has_preview) {
     const RenderParams& p = session.params();
     gl.setTransferFunction(session.table(), p);  // the full step's opacity correction
     gl.clearAccumulation(p.image.x, p.image.y);
-    timed([&] { gl.addFrame(p, 0); });
-    full_ = true;
-    frames_ = 1;
+    mode_ = Mode::full;
+    has_preview_ = has_preview;
+    passes_ = tiles_done_ = 0;
+    tiles_x_ = (p.image.x + kTile - 1) / kTile;
+    tiles_y_ = (p.image.y + kTile - 1) / kTile;
+    tiles_per_redraw_ = std::clamp(int(kBudgetMs / std::max(ms_per_pixel_ * kTile * kTile, 1e-6)), 1,
+                                   tiles_x_ * tiles_y_);
     stats.width = p.image.x;
     stats.height = p.image.y;
     stats.scale = 1;
   }
-  void renderReduced(GlRenderer& gl, const Session& session, const UiState& ui) {
+  void renderTiles(GlRenderer& gl, const Session& session, bool scripted) {
+    const RenderParams& p = session.params();
+    const int total = tiles_x_ * tiles_y_;
+    const int budget = scripted ? total : tiles_per_redraw_;
+    int rendered = 0;
+    double ms = timedMs([&] {
+      if (tiles_done_ == 0 && budget >= total) {  // the whole frame at once: no scissor
+        gl.addFrame(p, passes_);
+        rendered = total;
+        ++passes_;
+        return;
+      }
+      glEnable(GL_SCISSOR_TEST);
+      for (; rendered < budget && tiles_done_ < total; ++rendered, ++tiles_done_) {
+        int row_from_top = tiles_done_ / tiles_x_, column = tiles_done_ % tiles_x_;
+        glScissor(column * kTile, (tiles_y_ - 1 - row_from_top) * kTile, kTile, kTile);  // GL rows go up
+        gl.addFrame(p, passes_);
+      }
+      glDisable(GL_SCISSOR_TEST);
+      if (tiles_done_ == total) {
+        tiles_done_ = 0;
+        ++passes_;
+      }
+    });
+    double per_tile = ms / std::max(rendered, 1);
+    ms_per_pixel_ = per_tile / (kTile * kTile);
+    stats.frame_ms = per_tile * total;
+    stats.progress = double(tiles_done_) / total;
+    tiles_per_redraw_ = std::clamp(int(kBudgetMs / std::max(per_tile, 1e-6)), 1, total);
+  }
+  void renderPreview(GlRenderer& gl, const Session& session, const UiState& ui) {
     static const int kFixed[] = {0, 1, 2, 4, 8};
     int scale = ui.interactive_scale > 0 ? kFixed[ui.interactive_scale] : auto_scale_;
     Scene r = session.scene();
@@ -131,23 +191,28 @@ class Refiner {
     RenderParams p = makeRenderParams(r, session.volume());  // the scene already validated
     gl.setTransferFunction(session.table(), p);
     gl.clearAccumulation(p.image.x, p.image.y);
-    timed([&] { gl.addFrame(p, 0); });
-    // Adaptive: aim for 15..40 ms per moving frame.
+    double ms = timedMs([&] { gl.addFrame(p, 0); });
+    ms_per_pixel_ = ms / (double(p.image.x) * p.image.y);
+    // Adaptive: aim for 10..40 ms per preview frame.
     if (ui.interactive_scale == 0) {
-      if (stats.frame_ms > 40.0 && auto_scale_ < 8) auto_scale_ *= 2;
-      else if (stats.frame_ms < 15.0 && auto_scale_ > 1) auto_scale_ /= 2;
+      if (ms > 40.0 && auto_scale_ < 16) auto_scale_ *= 2;
+      else if (ms < 10.0 && auto_scale_ > 1) auto_scale_ /= 2;
     }
-    full_ = false;
-    frames_ = 1;
+    mode_ = Mode::preview;
+    passes_ = 0;
+    stats.frame_ms = ms;
+    stats.progress = 0.0;
     stats.width = p.image.x;
     stats.height = p.image.y;
     stats.scale = scale;
   }
 
+  Mode mode_ = Mode::none;
   std::uint64_t revision_ = ~std::uint64_t(0);
-  bool full_ = false;
-  int frames_ = 0;
-  int auto_scale_ = 2;
+  bool has_preview_ = false;
+  int passes_ = 0, tiles_done_ = 0, tiles_x_ = 1, tiles_y_ = 1, tiles_per_redraw_ = 1;
+  int auto_scale_ = 4;
+  double ms_per_pixel_ = 1e-5;
 };
 
 // Mouse navigation over the render (not over a panel): left orbit, right/middle pan, wheel zoom.
@@ -319,7 +384,7 @@ int runViewer(const ViewerOptions& options) {
     }
 
     try {
-      refiner.step(*renderer, session, ui, now() - last_edit < kSettleSeconds);
+      refiner.step(*renderer, display, session, ui, now() - last_edit < kSettleSeconds, scripted);
     } catch (const std::exception& e) {
       if (scripted) throw;
       ui.fail(e.what(), true);
@@ -329,8 +394,8 @@ int runViewer(const ViewerOptions& options) {
     glViewport(0, 0, fbw, fbh);
     glClearColor(0.12f, 0.12f, 0.14f, 1.0f);
     glClear(GL_COLOR_BUFFER_BIT);
-    if (session.hasVolume() && renderer->accumulatedFrames() > 0 && fbw > 0 && fbh > 0)
-      display.draw(renderer->accumulationTexture(), renderer->accumulatedFrames(), fbw, fbh);
+    if (session.hasVolume() && refiner.hasImage() && fbw > 0 && fbh > 0)
+      display.draw(refiner.source(*renderer, display), fbw, fbh);
     ImGui::Render();
     ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
     glfwSwapBuffers(window.handle);
@@ -339,8 +404,7 @@ int runViewer(const ViewerOptions& options) {
       if (!pending_screenshot.empty()) {
         try {
           const RenderParams& p = session.params();
-          Image image = readAccumulation(renderer->accumulationTexture(), p.image.x, p.image.y,
-                                         renderer->accumulatedFrames());
+          Image image = readAccumulation(renderer->accumulationTexture(), p.image.x, p.image.y, refiner.frames());
           writePngAtomic(pending_screenshot, image.width, image.height, toRgba8(image));
           ui.error.clear();
           ui.message = "saved screenshot " + pending_screenshot;
