@@ -123,11 +123,13 @@ class Marcher {
  private:
   [[gnu::always_inline]] float value(glm::vec3 p) const { return sampler_.sample(p, nearest_); }
 
-  // Empty-space skipping, checked once per brick a ray enters: when sample k (at `pos`)
-  // lies in an unoccupied brick, returns the first sample index past the brick (> k);
-  // otherwise returns -1 and sets `brick_end` to the t where the ray leaves the brick,
-  // so that the samples before it need no check.
-  [[gnu::always_inline]] int skipFrom(const IndexRay& ray, glm::vec3 pos, int k, float j, float& brick_end) const {
+  // Empty-space skipping is decided once per brick a ray enters (core/empty_space.h):
+  // the brick holding sample k's position, and the t at which the ray leaves it.
+  struct BrickVisit {
+    std::size_t index;
+    float t_exit;
+  };
+  [[gnu::always_inline]] BrickVisit visitBrick(const IndexRay& ray, glm::vec3 pos) const {
     glm::vec3 c = sampler_.clampToCentres(pos);
     glm::ivec3 b(int(c.x) >> kBrickShift, int(c.y) >> kBrickShift, int(c.z) >> kBrickShift);
     float t_exit = std::numeric_limits<float>::infinity();
@@ -138,12 +140,22 @@ class Marcher {
       else if (d < 0.0f)
         t_exit = std::min(t_exit, (float(b[a] << kBrickShift) - ray.origin[a]) * ray.inverse_direction[a]);
     }
-    if (occupied_[grid_.index(b)]) {
-      brick_end = t_exit;
-      return -1;
-    }
+    return {grid_.index(b), t_exit};
+  }
+  // The index of the first sample at or past t_exit, and at least k + 1.
+  [[gnu::always_inline]] int firstSampleAfter(const IndexRay& ray, float t_exit, int k, float j) const {
     float next = std::ceil((t_exit - ray.t0) / step_ - j);
     return next > float(k) ? int(std::min(next, 1e8f)) : k + 1;
+  }
+  // For composite, accumulate and isosurface: -1 when sample k's brick is occupied (and
+  // `brick_end` becomes the t where the ray leaves it), else the sample to continue from.
+  [[gnu::always_inline]] int skipFrom(const IndexRay& ray, glm::vec3 pos, int k, float j, float& brick_end) const {
+    BrickVisit visit = visitBrick(ray, pos);
+    if (occupied_[visit.index]) {
+      brick_end = visit.t_exit;
+      return -1;
+    }
+    return firstSampleAfter(ray, visit.t_exit, k, j);
   }
 
   // Number of samples t0 + (k + j)·Δ below t1.
@@ -228,14 +240,31 @@ class Marcher {
     if (n == 0) return glm::vec4(0.0f);
     float lo = std::numeric_limits<float>::infinity(), hi = -lo;
     double sum = 0.0;
+    // MIP skips a brick whose maximum cannot raise the running maximum, MinIP one whose
+    // minimum cannot lower the running minimum: the result is exactly the same.
+    const bool mip = p_.mode.x == kModeMip, minip = p_.mode.x == kModeMinip;
+    const bool leap = skipping_ && (mip || minip);
+    float brick_end = -1.0f;
+    std::uint64_t taken = 0;
     for (int k = 0; k < n; ++k) {
       float t = ray.t0 + (float(k) + j) * step_;
-      float v = value(ray.origin + t * ray.direction);
+      glm::vec3 pos = ray.origin + t * ray.direction;
+      if (leap && t >= brick_end) {
+        BrickVisit visit = visitBrick(ray, pos);
+        glm::vec2 range = grid_.range[visit.index];
+        if (mip ? range.y <= hi : range.x >= lo) {
+          k = firstSampleAfter(ray, visit.t_exit, k, j) - 1;
+          continue;
+        }
+        brick_end = visit.t_exit;
+      }
+      ++taken;
+      float v = value(pos);
       lo = std::min(lo, v);
       hi = std::max(hi, v);
       sum += v;
     }
-    samples += std::uint64_t(n);
+    samples += taken;
     float v = p_.mode.x == kModeMip ? hi : p_.mode.x == kModeMinip ? lo : float(sum / n);
     glm::vec4 c = tf_.lookup(v);
     return glm::vec4(glm::vec3(c) * c.a, c.a);

@@ -118,7 +118,7 @@ GLuint makeTransferTexture() {
 
 struct GlRenderer::State {
   GLuint program = 0, vao = 0, params_buffer = 0, sample_buffer = 0;
-  GLuint volume = 0, tf = 0, tf_step = 0, noise = 0, occupancy = 0;
+  GLuint volume = 0, tf = 0, tf_step = 0, noise = 0, occupancy = 0, brick_range = 0;
   BrickGrid bricks;  // of the current volume, for the occupancy of each TF
   GLuint framebuffer = 0, color = 0;
   int width = 0, height = 0, frames = 0;
@@ -147,8 +147,8 @@ GlRenderer::GlRenderer() : state_(std::make_unique<State>()) {
 
 GlRenderer::~GlRenderer() {
   State& s = *state_;
-  GLuint textures[] = {s.volume, s.tf, s.tf_step, s.noise, s.color, s.occupancy};
-  glDeleteTextures(6, textures);
+  GLuint textures[] = {s.volume, s.tf, s.tf_step, s.noise, s.color, s.occupancy, s.brick_range};
+  glDeleteTextures(7, textures);
   GLuint buffers[] = {s.params_buffer, s.sample_buffer};
   glDeleteBuffers(2, buffers);
   glDeleteFramebuffers(1, &s.framebuffer);
@@ -193,9 +193,17 @@ void GlRenderer::setVolume(const Volume& volume) {
   glDeleteTextures(1, &s.occupancy);
   glCreateTextures(GL_TEXTURE_3D, 1, &s.occupancy);
   glTextureStorage3D(s.occupancy, 1, GL_R8UI, s.bricks.bricks.x, s.bricks.bricks.y, s.bricks.bricks.z);
-  // An integer texture is incomplete (reads 0) under the default mipmap filter.
-  glTextureParameteri(s.occupancy, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
-  glTextureParameteri(s.occupancy, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+  glDeleteTextures(1, &s.brick_range);
+  glCreateTextures(GL_TEXTURE_3D, 1, &s.brick_range);
+  glTextureStorage3D(s.brick_range, 1, GL_RG32F, s.bricks.bricks.x, s.bricks.bricks.y, s.bricks.bricks.z);
+  glTextureSubImage3D(s.brick_range, 0, 0, 0, 0, s.bricks.bricks.x, s.bricks.bricks.y, s.bricks.bricks.z, GL_RG,
+                      GL_FLOAT, s.bricks.range.data());
+  // Both are read with texelFetch only; an integer texture is incomplete (reads 0)
+  // under the default mipmap filter.
+  for (GLuint tex_name : {s.occupancy, s.brick_range}) {
+    glTextureParameteri(tex_name, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    glTextureParameteri(tex_name, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+  }
 }
 
 void GlRenderer::setTransferFunction(const TransferTable& table, const RenderParams& params) {
@@ -264,6 +272,7 @@ void GlRenderer::addFrame(const RenderParams& params, int frame) {
   glBindTextureUnit(2, s.tf_step);
   glBindTextureUnit(3, s.noise);
   glBindTextureUnit(4, s.occupancy);
+  glBindTextureUnit(5, s.brick_range);
   glBindVertexArray(s.vao);
   glDrawArrays(GL_TRIANGLES, 0, 3);
   glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);

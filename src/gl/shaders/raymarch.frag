@@ -45,6 +45,7 @@ layout(binding = 1) uniform sampler2D u_tf;
 layout(binding = 2) uniform sampler2D u_tfStep;
 layout(binding = 3) uniform sampler2D u_noise;
 layout(binding = 4) uniform usampler3D u_occupancy;  // 1 per 8^3 brick that may contribute
+layout(binding = 5) uniform sampler3D u_brickRange;  // min, max of each brick (with apron)
 uniform float u_valueScale;
 uniform float u_valueOffset;
 uniform int u_frame;
@@ -145,20 +146,36 @@ void setupRay(int x, int y) {
 
 const int kBrickShift = 3;
 
-// When sample k (at index-space position pos) lies in an unoccupied brick: the index of
-// the first sample past the brick (> k); otherwise -1. Same arithmetic as the CPU.
-int skipFrom(vec3 pos, int k, float j) {
-  if (P.mode.w == 0) return -1;
-  ivec3 b = ivec3(clamp(pos, vec3(0.0), P.dims.xyz - 1.0)) >> kBrickShift;
-  if (texelFetch(u_occupancy, b, 0).r != 0u) return -1;
+// Empty-space skipping, decided once per brick a ray enters (core/empty_space.h), with
+// the CPU marcher's arithmetic: the brick holding pos, and the t where the ray leaves it.
+ivec3 brickOf(vec3 pos) { return ivec3(clamp(pos, vec3(0.0), P.dims.xyz - 1.0)) >> kBrickShift; }
+
+float brickExit(ivec3 b) {
   float tExit = 1.0 / 0.0;
   for (int a = 0; a < 3; ++a) {
     float d = g_dir[a];
     if (d > 0.0) tExit = min(tExit, (float((b[a] + 1) << kBrickShift) - g_origin[a]) * g_invDir[a]);
     else if (d < 0.0) tExit = min(tExit, (float(b[a] << kBrickShift) - g_origin[a]) * g_invDir[a]);
   }
+  return tExit;
+}
+
+// The index of the first sample at or past tExit, and at least k + 1.
+int firstSampleAfter(float tExit, int k, float j) {
   float next = ceil((tExit - g_t0) / P.dims.w - j);
   return next > float(k) ? int(min(next, 1e8)) : k + 1;
+}
+
+// Composite, accumulate, isosurface: -1 when sample k's brick is occupied (brickEnd
+// becomes the t where the ray leaves it), else the sample to continue from.
+int skipFrom(vec3 pos, int k, float j, inout float brickEnd) {
+  ivec3 b = brickOf(pos);
+  float tExit = brickExit(b);
+  if (texelFetch(u_occupancy, b, 0).r != 0u) {
+    brickEnd = tExit;
+    return -1;
+  }
+  return firstSampleAfter(tExit, k, j);
 }
 
 int sampleCount(float j) {
@@ -186,13 +203,16 @@ vec4 composite(float j) {
   int n = sampleCount(j);
   vec3 color = vec3(0.0);
   float alpha = 0.0;
-  bool shading = P.shadingControl.w != 0.0;
+  bool shading = P.shadingControl.w != 0.0, skipping = P.mode.w != 0;
+  float brickEnd = -1.0;
   for (int k = 0; k < n; ++k) {
     float t = g_t0 + (float(k) + j) * P.dims.w;
-    int next = skipFrom(g_origin + t * g_dir, k, j);
-    if (next >= 0) {
-      k = next - 1;
-      continue;
+    if (skipping && t >= brickEnd) {
+      int next = skipFrom(g_origin + t * g_dir, k, j, brickEnd);
+      if (next >= 0) {
+        k = next - 1;
+        continue;
+      }
     }
     ++g_samples;
     float v = sampleAt(t);
@@ -211,12 +231,16 @@ vec4 composite(float j) {
 vec4 accumulate(float j) {
   int n = sampleCount(j);
   float acc = 0.0;
+  bool skipping = P.mode.w != 0;
+  float brickEnd = -1.0;
   for (int k = 0; k < n; ++k) {
     float t = g_t0 + (float(k) + j) * P.dims.w;
-    int next = skipFrom(g_origin + t * g_dir, k, j);
-    if (next >= 0) {
-      k = next - 1;
-      continue;
+    if (skipping && t >= brickEnd) {
+      int next = skipFrom(g_origin + t * g_dir, k, j, brickEnd);
+      if (next >= 0) {
+        k = next - 1;
+        continue;
+      }
     }
     ++g_samples;
     float s = clamp((sampleAt(t) - P.tfRange.x) * P.tfRange.z, 0.0, 1.0);
@@ -230,13 +254,29 @@ vec4 reduce(float j) {
   int n = sampleCount(j);
   if (n == 0) return vec4(0.0);
   float lo = 1.0 / 0.0, hi = -1.0 / 0.0, sum = 0.0;
+  // MIP skips a brick whose maximum cannot raise the running maximum, MinIP one whose
+  // minimum cannot lower the running minimum: the result is exactly the same.
+  bool mip = P.mode.x == kModeMip, minip = P.mode.x == kModeMinip;
+  bool leap = P.mode.w != 0 && (mip || minip);
+  float brickEnd = -1.0;
   for (int k = 0; k < n; ++k) {
-    float v = sampleAt(g_t0 + (float(k) + j) * P.dims.w);
+    float t = g_t0 + (float(k) + j) * P.dims.w;
+    if (leap && t >= brickEnd) {
+      ivec3 b = brickOf(g_origin + t * g_dir);
+      float tExit = brickExit(b);
+      vec2 range = texelFetch(u_brickRange, b, 0).rg;
+      if (mip ? range.y <= hi : range.x >= lo) {
+        k = firstSampleAfter(tExit, k, j) - 1;
+        continue;
+      }
+      brickEnd = tExit;
+    }
+    ++g_samples;
+    float v = sampleAt(t);
     lo = min(lo, v);
     hi = max(hi, v);
     sum += v;
   }
-  g_samples += uint(n);
   float v = P.mode.x == kModeMip ? hi : P.mode.x == kModeMinip ? lo : sum / float(n);
   vec4 c = lookup(u_tf, v);
   return vec4(c.rgb * c.a, c.a);
@@ -259,13 +299,17 @@ vec4 isosurface(float j) {
   if (valueExact(g_origin + tPrev * g_dir) >= iso) {
     tHit = g_t0;
   } else {
+    bool skipping = P.mode.w != 0;
+    float brickEnd = -1.0;
     for (int k = 0; k < n; ++k) {
       float t = g_t0 + (float(k) + j) * P.dims.w;
       vec3 pos = g_origin + t * g_dir;
-      int next = skipFrom(pos, k, j);
-      if (next >= 0) {
-        k = next - 1;
-        continue;
+      if (skipping && t >= brickEnd) {
+        int next = skipFrom(pos, k, j, brickEnd);
+        if (next >= 0) {
+          k = next - 1;
+          continue;
+        }
       }
       ++g_samples;
       if (valueExact(pos) >= iso) {
