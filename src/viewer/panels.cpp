@@ -313,16 +313,29 @@ void drawOverlays(const Session& session, UiState& ui, const ViewStats& stats) {
   ImGui::End();
 }
 
-void handleShortcuts(UiState& ui) {
-  const ImGuiIO& io = ImGui::GetIO();
-  if (io.WantTextInput) return;
-  if (ImGui::IsKeyPressed(GLFW_KEY_H, false) || ImGui::IsKeyPressed(GLFW_KEY_F1, false)) ui.show_help = !ui.show_help;
-  if (ImGui::IsKeyPressed(GLFW_KEY_ESCAPE, false)) ui.show_help = false;
-  if (ImGui::IsKeyPressed(GLFW_KEY_TAB, false)) ui.show_panels = !ui.show_panels;
-  if (ImGui::IsKeyPressed(GLFW_KEY_R, false) && !io.KeyCtrl) ui.request_reset_view = true;
-  if (ImGui::IsKeyPressed(GLFW_KEY_P, false) || ImGui::IsKeyPressed(GLFW_KEY_F12, false)) ui.request_screenshot = true;
-  if (io.KeyCtrl && ImGui::IsKeyPressed(GLFW_KEY_S, false)) ui.request_save_scene = true;
-  if (io.KeyCtrl && ImGui::IsKeyPressed(GLFW_KEY_Q, false)) ui.request_quit = true;
+void handleShortcuts(UiState& ui, const std::vector<KeyPress>& presses) {
+  if (ImGui::GetIO().WantTextInput) return;
+  for (const KeyPress& press : presses) {
+    const bool ctrl = (press.mods & GLFW_MOD_CONTROL) != 0;
+    switch (press.key) {
+      case GLFW_KEY_H:
+      case GLFW_KEY_F1: ui.show_help = !ui.show_help; break;
+      case GLFW_KEY_ESCAPE: ui.show_help = false; break;
+      case GLFW_KEY_TAB: ui.show_panels = !ui.show_panels; break;
+      case GLFW_KEY_R:
+        if (!ctrl) ui.request_reset_view = true;
+        break;
+      case GLFW_KEY_P:
+      case GLFW_KEY_F12: ui.request_screenshot = true; break;
+      case GLFW_KEY_S:
+        if (ctrl) ui.request_save_scene = true;
+        break;
+      case GLFW_KEY_Q:
+        if (ctrl) ui.request_quit = true;
+        break;
+      default: break;
+    }
+  }
 }
 
 }  // namespace voxray::viewer

@@ -2,6 +2,7 @@
 // The ImGui panels (one per part of the scene), the on-screen overlays (frame time,
 // clip-plane outlines, help) and the keyboard shortcuts.
 #include <string>
+#include <vector>
 
 #include "core/scene.h"
 #include "viewer/session.h"
@@ -38,7 +39,12 @@ struct UiState {
 void drawPanels(Scene& edit, const Session& session, const RecentFiles& recent, UiState& ui, const ViewStats& stats);
 // Overlays drawn whether or not the panels are shown.
 void drawOverlays(const Session& session, UiState& ui, const ViewStats& stats);
-// Keyboard shortcuts (ignored while a text field has the keyboard).
-void handleShortcuts(UiState& ui);
+// A key press as GLFW reports it (key code, modifier bits).
+struct KeyPress {
+  int key, mods;
+};
+// Keyboard shortcuts from the presses queued since the last frame (ignored while a text
+// field has the keyboard).
+void handleShortcuts(UiState& ui, const std::vector<KeyPress>& presses);
 
 }  // namespace voxray::viewer

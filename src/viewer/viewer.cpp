@@ -45,10 +45,16 @@ constexpr double kSettleSeconds = 0.2;
 
 std::string g_glfw_error;                 // GLFW reports failures through a callback
 std::vector<std::string> g_dropped_files; // filled by the drop callback, read by the loop
+// Key presses queued by the key callback. ImGui 1.86 polls key state once per frame, so
+// a tap shorter than a frame (frames are slow on a software GL) would be lost.
+std::vector<KeyPress> g_key_presses;
 
 void onGlfwError(int, const char* description) { g_glfw_error = description ? description : "unknown error"; }
 void onDrop(GLFWwindow*, int count, const char** paths) {
   for (int i = 0; i < count; ++i) g_dropped_files.emplace_back(paths[i]);
+}
+void onKey(GLFWwindow*, int key, int, int action, int mods) {
+  if (action == GLFW_PRESS) g_key_presses.push_back({key, mods});
 }
 
 double now() {
@@ -273,6 +279,7 @@ int runViewer(const ViewerOptions& options) {
   glfwMakeContextCurrent(window.handle);
   glfwSwapInterval(scripted ? 0 : 1);
   glfwSetDropCallback(window.handle, onDrop);
+  glfwSetKeyCallback(window.handle, onKey);  // before ImGui's backend, which chains to it
 
   IMGUI_CHECKVERSION();
   ImGui::CreateContext();
@@ -343,7 +350,8 @@ int runViewer(const ViewerOptions& options) {
     ImGui_ImplGlfw_NewFrame();
     ImGui::NewFrame();
 
-    handleShortcuts(ui);
+    handleShortcuts(ui, g_key_presses);
+    g_key_presses.clear();
     if (session.hasVolume()) {
       Scene edit = session.scene();
       // The render follows the framebuffer, and the scene records it, so a saved scene
