@@ -68,8 +68,10 @@ target_link_libraries(voxray_io PUBLIC voxray_core PRIVATE ${NIFTI2_LIBRARY} ${Z
 target_compile_definitions(voxray_io PUBLIC VOXRAY_PRESET_DIR="${CMAKE_CURRENT_SOURCE_DIR}/presets")
 
 # cpu: the multi-threaded CPU ray marcher.
-add_library(voxray_cpu STATIC src/cpu/cpu_renderer.cpp)
-target_link_libraries(voxray_cpu PUBLIC voxray_core PRIVATE TBB::tbb)
+# Highway: portable SIMD with runtime dispatch (libhwy-dev).
+pkg_check_modules(HWY REQUIRED IMPORTED_TARGET libhwy)
+add_library(voxray_cpu STATIC src/cpu/cpu_renderer.cpp src/cpu/simd_sampler.cpp)
+target_link_libraries(voxray_cpu PUBLIC voxray_core PRIVATE TBB::tbb PkgConfig::HWY)
 
 # gl: the OpenGL 4.5 ray marcher and a headless EGL context (no ImGui, no windows).
 pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
@@ -113,4 +115,7 @@ gtest_discover_tests(voxray_tests DISCOVERY_TIMEOUT 60)
 
 # bench: repeated renders in one process (see bench/README.md).
 add_executable(voxray_bench bench/voxray_bench.cpp)
-target_link_libraries(voxray_bench PRIVATE voxray_io voxray_cpu voxray_gl CLI11::CLI11)
+target_link_libraries(voxray_bench PRIVATE voxray_io voxray_cpu voxray_gl CLI11::CLI11 PkgConfig::EPOXY)
+# The speed limit of the CPU marcher: the same rays and tiles, trilinear samples only.
+add_executable(bare_loop bench/bare_loop.cpp)
+target_link_libraries(bare_loop PRIVATE voxray_io voxray_cpu CLI11::CLI11 TBB::tbb)

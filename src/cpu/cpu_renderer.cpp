@@ -13,6 +13,7 @@
 #include "core/blue_noise.h"
 #include "core/empty_space.h"
 #include "cpu/sampler.h"
+#include "cpu/simd_sampler.h"
 
 namespace voxray {
 
@@ -98,6 +99,8 @@ class Marcher {
     headlight_ = p.shadingControl.z != 0.0f;
     h_ = p.shadingControl.y;
     gradient_to_world_ = glm::mat3(p.gradientToWorld);
+    simd_ = simdSupports(volume) && !nearest_;  // the vectorised sampler is trilinear only
+    if (simd_) simd_volume_ = makeSimdVolume(volume);
   }
 
   // Colour (premultiplied) and alpha of one pixel in one frame, background included.
@@ -158,6 +161,22 @@ class Marcher {
     return firstSampleAfter(ray, visit.t_exit, k, j);
   }
 
+  // The end of a run of samples from k that the vectorised sampler takes in one call:
+  // at most `longest`, and none at or past t_limit (the current brick's exit).
+  [[gnu::always_inline]] int runEnd(const IndexRay& ray, int k, int n, int longest, float t_limit, float j) const {
+    int end = std::min(n, k + longest);
+    if (t_limit < std::numeric_limits<float>::infinity()) {
+      float first_outside = std::ceil((t_limit - ray.t0) / step_ - j);
+      end = std::min(end, std::max(k + 1, int(std::min(first_outside, 1e8f))));
+    }
+    return end;
+  }
+  void sampleRunAt(const IndexRay& ray, float j, int first, int count, float* out) const {
+    const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
+    const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
+    sampleRun(simd_volume_, o, d, ray.t0, j, step_, first, count, out);
+  }
+
   // Number of samples t0 + (k + j)·Δ below t1.
   int sampleCount(const IndexRay& ray, float j) const {
     float n = std::ceil((ray.t1 - ray.t0) / step_ - j);
@@ -186,7 +205,12 @@ class Marcher {
     float alpha = 0.0f;
     const float early_exit = p_.march.x, threshold = p_.shadingControl.x;
     std::uint64_t taken = 0;
-    float brick_end = -1.0f;
+    float brick_end = skipping_ ? -1.0f : std::numeric_limits<float>::infinity();
+    // Values of samples [run_begin, run_end) from the vectorised sampler; a run never
+    // crosses a brick exit, and early exit wastes at most the rest of one short run.
+    constexpr int kCompositeRun = 16;
+    float run[kCompositeRun];
+    int run_begin = 0, run_end = 0;
     for (int k = 0; k < n; ++k) {
       float t = ray.t0 + (float(k) + j) * step_;
       glm::vec3 pos = ray.origin + t * ray.direction;
@@ -197,7 +221,17 @@ class Marcher {
         }
       }
       ++taken;
-      float v = value(pos);
+      float v;
+      if (simd_) {
+        if (k >= run_end) {
+          run_begin = k;
+          run_end = runEnd(ray, k, n, kCompositeRun, brick_end, j);
+          sampleRunAt(ray, j, run_begin, run_end - run_begin, run);
+        }
+        v = run[k - run_begin];
+      } else {
+        v = value(pos);
+      }
       glm::vec4 c = tf_step_.lookup(v);
       if (c.a <= 0.0f) continue;
       glm::vec3 rgb(c);
@@ -244,25 +278,39 @@ class Marcher {
     // minimum cannot lower the running minimum: the result is exactly the same.
     const bool mip = p_.mode.x == kModeMip, minip = p_.mode.x == kModeMinip;
     const bool leap = skipping_ && (mip || minip);
-    float brick_end = -1.0f;
+    float brick_end = leap ? -1.0f : std::numeric_limits<float>::infinity();
     std::uint64_t taken = 0;
-    for (int k = 0; k < n; ++k) {
+    float run[kSimdRunMax];
+    for (int k = 0; k < n;) {
       float t = ray.t0 + (float(k) + j) * step_;
       glm::vec3 pos = ray.origin + t * ray.direction;
       if (leap && t >= brick_end) {
         BrickVisit visit = visitBrick(ray, pos);
         glm::vec2 range = grid_.range[visit.index];
         if (mip ? range.y <= hi : range.x >= lo) {
-          k = firstSampleAfter(ray, visit.t_exit, k, j) - 1;
+          k = firstSampleAfter(ray, visit.t_exit, k, j);
           continue;
         }
         brick_end = visit.t_exit;
+      }
+      if (simd_) {  // the samples up to the brick's exit in one vectorised call
+        int end = runEnd(ray, k, n, kSimdRunMax, brick_end, j);
+        sampleRunAt(ray, j, k, end - k, run);
+        for (int i = 0; i < end - k; ++i) {
+          lo = std::min(lo, run[i]);
+          hi = std::max(hi, run[i]);
+          sum += run[i];
+        }
+        taken += std::uint64_t(end - k);
+        k = end;
+        continue;
       }
       ++taken;
       float v = value(pos);
       lo = std::min(lo, v);
       hi = std::max(hi, v);
       sum += v;
+      ++k;
     }
     samples += taken;
     float v = p_.mode.x == kModeMip ? hi : p_.mode.x == kModeMinip ? lo : float(sum / n);
@@ -326,7 +374,8 @@ class Marcher {
   const BrickGrid& grid_;
   const std::vector<std::uint8_t>& occupied_;
   float step_;
-  bool nearest_, shading_, headlight_, skipping_;
+  bool nearest_ = false, shading_ = false, headlight_ = false, skipping_ = false, simd_ = false;
+  SimdVolume simd_volume_;
   float h_;
   glm::mat3 gradient_to_world_;
 };
