@@ -171,8 +171,10 @@ class Marcher {
     }
     return end;
   }
-  void sampleRunAt(const IndexRay& ray, float j, int first, int count, float* out) const {
-    const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
+  // Samples [first, first + count) of the ray, from `origin` (the ray's own, or shifted
+  // for gradient neighbours).
+  void sampleRunAt(glm::vec3 origin, const IndexRay& ray, float j, int first, int count, float* out) const {
+    const float o[3] = {origin.x, origin.y, origin.z};
     const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
     sampleRun(simd_volume_, o, d, ray.t0, j, step_, first, count, out);
   }
@@ -184,10 +186,15 @@ class Marcher {
   }
 
   glm::vec3 shade(glm::vec3 color, glm::vec3 p_index, float t, const IndexRay& ray) const {
-    glm::vec3 g((value(p_index + glm::vec3(h_, 0, 0)) - value(p_index - glm::vec3(h_, 0, 0))),
-                (value(p_index + glm::vec3(0, h_, 0)) - value(p_index - glm::vec3(0, h_, 0))),
-                (value(p_index + glm::vec3(0, 0, h_)) - value(p_index - glm::vec3(0, 0, h_))));
-    g = gradient_to_world_ * (g / (2.0f * h_));
+    glm::vec3 differences((value(p_index + glm::vec3(h_, 0, 0)) - value(p_index - glm::vec3(h_, 0, 0))),
+                          (value(p_index + glm::vec3(0, h_, 0)) - value(p_index - glm::vec3(0, h_, 0))),
+                          (value(p_index + glm::vec3(0, 0, h_)) - value(p_index - glm::vec3(0, 0, h_))));
+    return shadeWithDifferences(color, differences, t, ray);
+  }
+
+  // Blinn-Phong from the central differences f(p + h e_a) - f(p - h e_a) in index space.
+  glm::vec3 shadeWithDifferences(glm::vec3 color, glm::vec3 differences, float t, const IndexRay& ray) const {
+    glm::vec3 g = gradient_to_world_ * (differences / (2.0f * h_));
     float len = glm::length(g);
     glm::vec3 n = len > 0.0f ? -g / len : glm::vec3(0.0f);
     glm::vec3 l = headlight_ ? -ray.world_direction
@@ -211,6 +218,10 @@ class Marcher {
     constexpr int kCompositeRun = 16;
     float run[kCompositeRun];
     int run_begin = 0, run_end = 0;
+    // The six central-difference neighbours p ± h e_a of every sample of the run: each is a
+    // run along the same ray from a shifted origin, taken once a sample of the run is shaded.
+    float neighbours[6][kCompositeRun];
+    bool have_neighbours = false;
     for (int k = 0; k < n; ++k) {
       float t = ray.t0 + (float(k) + j) * step_;
       glm::vec3 pos = ray.origin + t * ray.direction;
@@ -226,7 +237,8 @@ class Marcher {
         if (k >= run_end) {
           run_begin = k;
           run_end = runEnd(ray, k, n, kCompositeRun, brick_end, j);
-          sampleRunAt(ray, j, run_begin, run_end - run_begin, run);
+          sampleRunAt(ray.origin, ray, j, run_begin, run_end - run_begin, run);
+          have_neighbours = false;
         }
         v = run[k - run_begin];
       } else {
@@ -235,7 +247,25 @@ class Marcher {
       glm::vec4 c = tf_step_.lookup(v);
       if (c.a <= 0.0f) continue;
       glm::vec3 rgb(c);
-      if (shading_ && v >= threshold) rgb = shade(rgb, pos, t, ray);
+      if (shading_ && v >= threshold) {
+        if (simd_) {
+          if (!have_neighbours) {
+            for (int a = 0; a < 3; ++a) {
+              glm::vec3 offset(0.0f);
+              offset[a] = h_;
+              sampleRunAt(ray.origin + offset, ray, j, run_begin, run_end - run_begin, neighbours[2 * a]);
+              sampleRunAt(ray.origin - offset, ray, j, run_begin, run_end - run_begin, neighbours[2 * a + 1]);
+            }
+            have_neighbours = true;
+          }
+          const int i = k - run_begin;
+          glm::vec3 differences(neighbours[0][i] - neighbours[1][i], neighbours[2][i] - neighbours[3][i],
+                                neighbours[4][i] - neighbours[5][i]);
+          rgb = shadeWithDifferences(rgb, differences, t, ray);
+        } else {
+          rgb = shade(rgb, pos, t, ray);
+        }
+      }
       float w = (1.0f - alpha) * c.a;
       color += w * rgb;
       alpha += w;
@@ -295,7 +325,7 @@ class Marcher {
       }
       if (simd_) {  // the samples up to the brick's exit in one vectorised call
         int end = runEnd(ray, k, n, kSimdRunMax, brick_end, j);
-        sampleRunAt(ray, j, k, end - k, run);
+        sampleRunAt(ray.origin, ray, j, k, end - k, run);
         for (int i = 0; i < end - k; ++i) {
           lo = std::min(lo, run[i]);
           hi = std::max(hi, run[i]);
