@@ -1,12 +1,16 @@
 // voxray_bench: times repeated renders of one scene in one process, so that start-up,
 // volume upload and shader compilation (llvmpipe compiles at the first draw) are not
-// counted. Prints one JSON line: per-frame times, median, samples per second.
+// counted. Prints one JSON line: per-frame times, median, samples per second, and the
+// process's peak resident memory (volume, brick grid, GL copies and images included).
 //   voxray_bench SCENE --renderer cpu|gl [--frames N] [--warmup N] [--size WxH] [--threads N] [--set K=V]...
 #include <algorithm>
 #include <chrono>
+#include <fstream>
 #include <iostream>
+#include <sstream>
 
 #include <CLI/CLI.hpp>
+#include <epoxy/gl.h>
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
@@ -18,8 +22,28 @@
 #include "io/load_volume.h"
 #include "io/png_io.h"
 #include "io/scene_file.h"
+#include "bench_common.h"
 
 using namespace voxray;
+
+namespace {
+
+// The peak resident memory of this process: VmHWM of /proc/self/status, read at the end.
+// Not getrusage's ru_maxrss: Linux carries that over from the parent across fork + exec,
+// so under a Python driver it would report the driver's size.
+double peakResidentMiB() {
+  std::ifstream status("/proc/self/status");
+  for (std::string line; std::getline(status, line);)
+    if (line.rfind("VmHWM:", 0) == 0) {
+      std::istringstream fields(line.substr(6));
+      double kib = 0.0;
+      fields >> kib;
+      return kib / 1024.0;
+    }
+  return 0.0;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"voxray_bench"};
@@ -36,11 +60,7 @@ int main(int argc, char** argv) {
   app.add_option("-o,--output", output, "PNG of the last frame");
   CLI11_PARSE(app, argc, argv);
   try {
-    if (!size.empty()) {
-      auto x = size.find('x');
-      settings.push_back("image.width=" + size.substr(0, x));
-      settings.push_back("image.height=" + size.substr(x + 1));
-    }
+    bench::appendSizeSettings(size, settings);
     Scene scene = loadScene(scene_path, settings);
     Volume volume = loadVolume(scene.volume.path, scene.volume.raw);
     resolveTransferFunction(scene.tf);
@@ -49,8 +69,11 @@ int main(int argc, char** argv) {
 
     std::unique_ptr<EglContext> context;
     std::unique_ptr<GlRenderer> gl;
+    std::string gl_renderer;  // which OpenGL ran it (llvmpipe, or a GPU driver), for the report
     if (renderer == "gl") {
       context = EglContext::createHeadless();
+      gl_renderer = std::string(reinterpret_cast<const char*>(glGetString(GL_RENDERER))) + ", " +
+                    reinterpret_cast<const char*>(glGetString(GL_VERSION));
       gl = std::make_unique<GlRenderer>();
       gl->setVolume(volume);
       gl->setTransferFunction(table, params);
@@ -86,6 +109,8 @@ int main(int argc, char** argv) {
                           {"median_ms", median},            {"samples", samples},
                           {"threads", used_threads},
                           {"samples_per_second", double(samples) / (median * 1e-3)}};
+    out["max_rss_mib"] = peakResidentMiB();
+    out["gl_renderer"] = gl_renderer;
     std::cout << out.dump() << "\n";
   } catch (const Error& e) {
     std::cerr << "voxray_bench: error: " << e.what() << "\n";

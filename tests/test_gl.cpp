@@ -173,3 +173,20 @@ TEST_F(Gl, OversizedVolumeIsRefusedAndThePreviousOneKept) {
   RenderParams params = makeRenderParams(s, small);
   EXPECT_EQ(toRgba8(renderer_->render(params)), toRgba8(before));
 }
+
+TEST_F(Gl, RealBrainMatchesTheCpu) {
+  std::filesystem::path path = std::filesystem::path(VOXRAY_SHARED_DATA) / "colin27-brain-0.5mm" / "ch2better.nii.gz";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "needs " << path << " (../shared/data)";
+  Volume v = loadVolume(path);
+  for (RenderMode mode : {RenderMode::mip, RenderMode::composite, RenderMode::isosurface}) {
+    Scene s;
+    s.render.mode = mode;
+    s.render.iso_value = 100.0;
+    s.shading.enabled = mode != RenderMode::mip;
+    s.tf.opacity_points = {{0, 0.0}, {40, 0.0}, {100, 0.3}, {130, 0.8}};
+    s.image.width = s.image.height = 64;
+    double db = psnr(toRgba8(render(v, s)), toRgba8(renderGl(v, s)));
+    std::printf("  GL vs CPU brain %-10s %6.1f dB\n", renderModeName(mode), db);
+    EXPECT_GE(db, 35.0) << renderModeName(mode);
+  }
+}

@@ -183,11 +183,16 @@ int sampleCount(float j) {
   return n > 0.0 ? int(min(n, 1e8)) : 0;
 }
 
-vec3 shade(vec3 color, vec3 p, float t) {
+// `exact`: take the gradient with the written-out filter (the isosurface, where it is one
+// gradient per pixel and the hardware filter's coarse weights would show in the normals).
+vec3 shade(vec3 color, vec3 p, float t, bool exact) {
   float h = P.shadingControl.y;
-  vec3 g = vec3(value(p + vec3(h, 0, 0)) - value(p - vec3(h, 0, 0)),
-                value(p + vec3(0, h, 0)) - value(p - vec3(0, h, 0)),
-                value(p + vec3(0, 0, h)) - value(p - vec3(0, 0, h)));
+  vec3 g = exact ? vec3(valueExact(p + vec3(h, 0, 0)) - valueExact(p - vec3(h, 0, 0)),
+                        valueExact(p + vec3(0, h, 0)) - valueExact(p - vec3(0, h, 0)),
+                        valueExact(p + vec3(0, 0, h)) - valueExact(p - vec3(0, 0, h)))
+                 : vec3(value(p + vec3(h, 0, 0)) - value(p - vec3(h, 0, 0)),
+                        value(p + vec3(0, h, 0)) - value(p - vec3(0, h, 0)),
+                        value(p + vec3(0, 0, h)) - value(p - vec3(0, 0, h)));
   g = mat3(P.gradientToWorld) * (g / (2.0 * h));
   float len = length(g);
   vec3 n = len > 0.0 ? -g / len : vec3(0.0);
@@ -219,7 +224,7 @@ vec4 composite(float j) {
     vec4 c = lookup(u_tfStep, v);
     if (c.a <= 0.0) continue;
     vec3 rgb = c.rgb;
-    if (shading && v >= P.shadingControl.x) rgb = shade(rgb, g_origin + t * g_dir, t);
+    if (shading && v >= P.shadingControl.x) rgb = shade(rgb, g_origin + t * g_dir, t, false);
     float w = (1.0 - alpha) * c.a;
     color += w * rgb;
     alpha += w;
@@ -322,7 +327,7 @@ vec4 isosurface(float j) {
   }
   if (tHit < 0.0) return vec4(0.0);
   vec3 rgb = lookup(u_tf, iso).rgb;
-  if (P.shadingControl.w != 0.0) rgb = shade(rgb, g_origin + tHit * g_dir, tHit);
+  if (P.shadingControl.w != 0.0) rgb = shade(rgb, g_origin + tHit * g_dir, tHit, true);
   return vec4(rgb, 1.0);
 }
 
