@@ -84,7 +84,7 @@ add_custom_command(
           -DSOURCES=${VOXRAY_SHADER_LIST} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/EmbedShaders.cmake
   DEPENDS ${VOXRAY_SHADERS} ${CMAKE_CURRENT_SOURCE_DIR}/cmake/EmbedShaders.cmake
   COMMENT "Embedding GLSL shaders")
-add_library(voxray_gl STATIC src/gl/egl_context.cpp src/gl/gl_renderer.cpp
+add_library(voxray_gl STATIC src/gl/egl_context.cpp src/gl/gl_renderer.cpp src/gl/gl_program.cpp
                              ${CMAKE_CURRENT_BINARY_DIR}/generated/gl/shaders.h)
 target_include_directories(voxray_gl PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(voxray_gl PUBLIC voxray_core PRIVATE PkgConfig::EPOXY)

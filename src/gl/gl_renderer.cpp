@@ -9,55 +9,12 @@
 #include "core/blue_noise.h"
 #include "core/empty_space.h"
 #include "core/error.h"
+#include "gl/gl_program.h"
 #include "gl/shaders.h"
 
 namespace voxray {
 
 namespace {
-
-// The info log of a shader or program on one line, for an Error message.
-template <typename GetLog>
-std::string infoLog(GLuint object, GetLog get_log) {
-  char log[4096] = {};
-  get_log(object, GLsizei(sizeof log), nullptr, log);
-  std::string text(log);
-  for (char& c : text)
-    if (c == '\n') c = ' ';
-  return text;
-}
-
-GLuint compileShader(GLenum kind, const char* source, const char* name) {
-  GLuint shader = glCreateShader(kind);
-  glShaderSource(shader, 1, &source, nullptr);
-  glCompileShader(shader);
-  GLint ok = 0;
-  glGetShaderiv(shader, GL_COMPILE_STATUS, &ok);
-  if (!ok) {
-    std::string log = infoLog(shader, glGetShaderInfoLog);
-    glDeleteShader(shader);
-    throw Error(std::string("OpenGL: shader ") + name + " does not compile: " + log);
-  }
-  return shader;
-}
-
-GLuint linkProgram(const char* vertex, const char* fragment) {
-  GLuint vs = compileShader(GL_VERTEX_SHADER, vertex, "fullscreen.vert");
-  GLuint fs = compileShader(GL_FRAGMENT_SHADER, fragment, "raymarch.frag");
-  GLuint program = glCreateProgram();
-  glAttachShader(program, vs);
-  glAttachShader(program, fs);
-  glLinkProgram(program);
-  glDeleteShader(vs);
-  glDeleteShader(fs);
-  GLint ok = 0;
-  glGetProgramiv(program, GL_LINK_STATUS, &ok);
-  if (!ok) {
-    std::string log = infoLog(program, glGetProgramInfoLog);
-    glDeleteProgram(program);
-    throw Error("OpenGL: the ray-marching program does not link: " + log);
-  }
-  return program;
-}
 
 // How a voxel type is stored on the GPU: a normalized 8/16-bit format where it fits
 // (signed data shifted to unsigned so that every value, -32768 included, is exact),
@@ -131,7 +88,7 @@ GlRenderer::GlRenderer() : state_(std::make_unique<State>()) {
   if (epoxy_gl_version() < 45) throw Error("OpenGL: version 4.5 is required, the context has " +
                                            std::to_string(epoxy_gl_version() / 10) + "." +
                                            std::to_string(epoxy_gl_version() % 10));
-  s.program = linkProgram(shaders::fullscreen_vert, shaders::raymarch_frag);
+  s.program = linkGlProgram(shaders::fullscreen_vert, shaders::raymarch_frag, "ray-marching");
   s.frame_location = glGetUniformLocation(s.program, "u_frame");
   s.scale_location = glGetUniformLocation(s.program, "u_valueScale");
   s.offset_location = glGetUniformLocation(s.program, "u_valueOffset");

@@ -6,6 +6,7 @@
 #include <epoxy/gl.h>
 
 #include "core/error.h"
+#include "gl/gl_program.h"
 
 namespace voxray::viewer {
 
@@ -47,39 +48,10 @@ void main() {
 }
 )";
 
-GLuint compile(GLenum kind, const std::string& source) {
-  GLuint shader = glCreateShader(kind);
-  const char* text = source.c_str();
-  glShaderSource(shader, 1, &text, nullptr);
-  glCompileShader(shader);
-  GLint ok = 0;
-  glGetShaderiv(shader, GL_COMPILE_STATUS, &ok);
-  if (!ok) {
-    char log[2048];
-    glGetShaderInfoLog(shader, sizeof log, nullptr, log);
-    glDeleteShader(shader);
-    std::string line(log);
-    for (char& c : line)
-      if (c == '\n') c = ' ';
-    throw Error("OpenGL: the viewer's display shader does not compile: " + line);
-  }
-  return shader;
-}
-
 }  // namespace
 
 DisplayPass::DisplayPass() {
-  GLuint vs = compile(GL_VERTEX_SHADER, kVertex);
-  GLuint fs = compile(GL_FRAGMENT_SHADER, kFragment);
-  program_ = glCreateProgram();
-  glAttachShader(program_, vs);
-  glAttachShader(program_, fs);
-  glLinkProgram(program_);
-  glDeleteShader(vs);
-  glDeleteShader(fs);
-  GLint ok = 0;
-  glGetProgramiv(program_, GL_LINK_STATUS, &ok);
-  if (!ok) throw Error("OpenGL: the viewer's display program does not link");
+  program_ = linkGlProgram(kVertex, kFragment, "viewer's display");
   glCreateVertexArrays(1, &vao_);
   // Our own sampler object: linear filtering for the scaled-up reduced-resolution
   // passes, without touching the renderer's texture parameters.
