@@ -161,6 +161,29 @@ class Marcher {
     return firstSampleAfter(ray, visit.t_exit, k, j);
   }
 
+  // Calls visit(k, t, pos, brick_end) for every sample of the ray's lattice
+  // t0 + (k + j)·Δ < t1 that empty-space skipping keeps, in order, until visit returns
+  // false; brick_end is where the ray leaves the current brick (infinity when not
+  // skipping). Returns the number of samples visited.
+  template <typename Visit>
+  [[gnu::always_inline]] std::uint64_t forEachKeptSample(const IndexRay& ray, float j, int n, Visit&& visit) const {
+    float brick_end = skipping_ ? -1.0f : std::numeric_limits<float>::infinity();
+    std::uint64_t taken = 0;
+    for (int k = 0; k < n; ++k) {
+      float t = ray.t0 + (float(k) + j) * step_;
+      glm::vec3 pos = ray.origin + t * ray.direction;
+      if (t >= brick_end) {
+        if (int next = skipFrom(ray, pos, k, j, brick_end); next >= 0) {
+          k = next - 1;
+          continue;
+        }
+      }
+      ++taken;
+      if (!visit(k, t, pos, brick_end)) break;
+    }
+    return taken;
+  }
+
   // The end of a run of samples from k that the vectorised sampler takes in one call:
   // at most `longest`, and none at or past t_limit (the current brick's exit).
   [[gnu::always_inline]] int runEnd(const IndexRay& ray, int k, int n, int longest, float t_limit, float j) const {
@@ -211,8 +234,6 @@ class Marcher {
     glm::vec3 color(0.0f);
     float alpha = 0.0f;
     const float early_exit = p_.march.x, threshold = p_.shadingControl.x;
-    std::uint64_t taken = 0;
-    float brick_end = skipping_ ? -1.0f : std::numeric_limits<float>::infinity();
     // Values of samples [run_begin, run_end) from the vectorised sampler; a run never
     // crosses a brick exit, and early exit wastes at most the rest of one short run.
     constexpr int kCompositeRun = 16;
@@ -222,16 +243,7 @@ class Marcher {
     // run along the same ray from a shifted origin, taken once a sample of the run is shaded.
     float neighbours[6][kCompositeRun];
     bool have_neighbours = false;
-    for (int k = 0; k < n; ++k) {
-      float t = ray.t0 + (float(k) + j) * step_;
-      glm::vec3 pos = ray.origin + t * ray.direction;
-      if (skipping_ && t >= brick_end) {
-        if (int next = skipFrom(ray, pos, k, j, brick_end); next >= 0) {
-          k = next - 1;
-          continue;
-        }
-      }
-      ++taken;
+    std::uint64_t taken = forEachKeptSample(ray, j, n, [&](int k, float t, glm::vec3 pos, float brick_end) {
       float v;
       if (simd_) {
         if (k >= run_end) {
@@ -245,7 +257,7 @@ class Marcher {
         v = value(pos);
       }
       glm::vec4 c = tf_step_.lookup(v);
-      if (c.a <= 0.0f) continue;
+      if (c.a <= 0.0f) return true;
       glm::vec3 rgb(c);
       if (shading_ && v >= threshold) {
         if (simd_) {
@@ -269,8 +281,8 @@ class Marcher {
       float w = (1.0f - alpha) * c.a;
       color += w * rgb;
       alpha += w;
-      if (alpha >= early_exit) break;
-    }
+      return alpha < early_exit;
+    });
     samples += taken;
     return glm::vec4(color, alpha);
   }
@@ -279,23 +291,11 @@ class Marcher {
     int n = sampleCount(ray, j);
     float acc = 0.0f;  // the lab's samples are grey (s, s, s, s): C and A stay equal
     const float weight = p_.march.z, early_exit = p_.march.x;
-    std::uint64_t taken = 0;
-    float brick_end = -1.0f;
-    for (int k = 0; k < n; ++k) {
-      float t = ray.t0 + (float(k) + j) * step_;
-      glm::vec3 pos = ray.origin + t * ray.direction;
-      if (skipping_ && t >= brick_end) {
-        if (int next = skipFrom(ray, pos, k, j, brick_end); next >= 0) {
-          k = next - 1;
-          continue;
-        }
-      }
-      ++taken;
+    samples += forEachKeptSample(ray, j, n, [&](int, float, glm::vec3 pos, float) {
       float s = glm::clamp((value(pos) - p_.tfRange.x) * p_.tfRange.z, 0.0f, 1.0f);
       acc += weight * (1.0f - acc) * s;
-      if (acc >= early_exit) break;
-    }
-    samples += taken;
+      return acc < early_exit;
+    });
     return glm::vec4(acc);
   }
 
@@ -357,26 +357,13 @@ class Marcher {
     if (v_prev >= iso) {
       t_hit = ray.t0;  // the ray enters inside the surface (e.g. on a clip plane)
     } else {
-      std::uint64_t taken = 0;
-      float brick_end = -1.0f;
-      for (int k = 0; k < n; ++k) {
-        float t = ray.t0 + (float(k) + j) * step_;
-        glm::vec3 pos = ray.origin + t * ray.direction;
-        if (skipping_ && t >= brick_end) {
-          if (int next = skipFrom(ray, pos, k, j, brick_end); next >= 0) {
-            k = next - 1;
-            continue;
-          }
-        }
-        ++taken;
-        if (value(pos) >= iso) {
-          // The previous lattice sample (taken or skipped: both lie below iso) brackets the hit.
-          if (k > 0) t_prev = ray.t0 + (float(k - 1) + j) * step_;
-          t_hit = bisect(ray, t_prev, t, iso);
-          break;
-        }
-      }
-      samples += taken;
+      samples += forEachKeptSample(ray, j, n, [&](int k, float t, glm::vec3 pos, float) {
+        if (value(pos) < iso) return true;
+        // The previous lattice sample (taken or skipped: both lie below iso) brackets the hit.
+        if (k > 0) t_prev = ray.t0 + (float(k - 1) + j) * step_;
+        t_hit = bisect(ray, t_prev, t, iso);
+        return false;
+      });
     }
     if (t_hit < 0.0f) return glm::vec4(0.0f);
     glm::vec3 rgb(tf_.lookup(iso));
