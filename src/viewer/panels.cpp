@@ -271,6 +271,8 @@ void drawOverlays(const Session& session, UiState& ui, const ViewStats& stats) {
                     int(stats.progress * 100.0));
       else
         ImGui::Text("%.1f ms/frame   frame %d/%d", stats.frame_ms, stats.frames, stats.target);
+      if (stats.display_ms > 0.0)
+        ImGui::Text("display %.0f fps (%.0f ms per displayed frame)", 1000.0 / stats.display_ms, stats.display_ms);
       if (stats.scale > 1)
         ImGui::Text("%d x %d (1/%d while moving)", stats.width, stats.height, stats.scale);
       else

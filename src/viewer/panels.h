@@ -18,6 +18,7 @@ struct ViewStats {
   int width = 0, height = 0;  // resolution of the image on screen
   int scale = 1;          // 1: full resolution; 2, 4, 8, 16: reduced while interacting
   double progress = 0.0;  // share of the frame in progress already rendered (tiled)
+  double display_ms = 0.0;  // time between displayed frames (moving average): the UI's frame rate
 };
 
 struct UiState {

@@ -329,6 +329,7 @@ int runViewer(const ViewerOptions& options) {
 
   std::string pending_screenshot = options.screenshot;
   double last_edit = -1e9;
+  double last_swap = -1.0;
   while (!glfwWindowShouldClose(window.handle) && !ui.request_quit) {
     // Idle when nothing is left to refine: wait for input instead of spinning.
     if (!scripted && refiner.done(session) && pending_screenshot.empty())
@@ -407,6 +408,14 @@ int runViewer(const ViewerOptions& options) {
     ImGui::Render();
     ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
     glfwSwapBuffers(window.handle);
+    {  // the display rate the user sees, while refining or interacting (idle waits excluded)
+      double t = now();
+      if (!refiner.done(session) && last_swap > 0.0) {
+        double ms = (t - last_swap) * 1e3;
+        refiner.stats.display_ms = refiner.stats.display_ms > 0.0 ? 0.8 * refiner.stats.display_ms + 0.2 * ms : ms;
+      }
+      last_swap = t;
+    }
 
     if (refiner.done(session) && (!pending_screenshot.empty() || scripted)) {
       if (!pending_screenshot.empty()) {
