@@ -167,17 +167,23 @@ void expectDirection(const Volume& v, const glm::dmat3& expected, double toleran
     for (int r = 0; r < 3; ++r) EXPECT_NEAR(v.direction[c][r], expected[c][r], tolerance) << "column " << c << " row " << r;
 }
 
-// ---------------------------------------------------------------- real data
-
-TEST(VtkJsRealData, LidcChestCt) {
-  SKIP_WITHOUT_SHARED_DATA();
-  Volume v = loadVtkJs(kSharedData / "lidc2-chest-ct/LIDC2.vti");
+// The LIDC chest CT as the data README lists it; the vtk.js original and the bundled
+// NRRD made from it must both match.
+void expectLidcChestGeometry(const Volume& v) {
   EXPECT_EQ(v.dims, (std::array<std::int64_t, 3>{256, 256, 133}));
   EXPECT_EQ(v.type, ScalarType::u8);
   expectVec(v.spacing, {1.40625, 1.40625, 2.5});
   expectVec(v.origin, {0, 0, 0});
   expectDirection(v, glm::dmat3(1.0));
   EXPECT_EQ(v.range, glm::dvec2(0, 255));
+}
+
+// ---------------------------------------------------------------- real data
+
+TEST(VtkJsRealData, LidcChestCt) {
+  SKIP_WITHOUT_SHARED_DATA();
+  Volume v = loadVtkJs(kSharedData / "lidc2-chest-ct/LIDC2.vti");
+  expectLidcChestGeometry(v);
 }
 
 TEST(VtkJsRealData, HeadsqKeepsItsThirtyDegreeRotation) {
@@ -965,12 +971,7 @@ TEST(SampleData, LidcNrrdLoads) {
   const fs::path sample = fs::path(VOXRAY_SOURCE_DIR) / "data/lidc2-chest-ct.nrrd";
   ASSERT_TRUE(fs::exists(sample)) << "run scripts/make-sample to create " << sample;
   Volume v = loadVolume(sample);
-  EXPECT_EQ(v.dims, (std::array<std::int64_t, 3>{256, 256, 133}));
-  EXPECT_EQ(v.type, ScalarType::u8);
-  expectVec(v.spacing, {1.40625, 1.40625, 2.5});
-  expectVec(v.origin, {0, 0, 0});
-  expectDirection(v, glm::dmat3(1.0));
-  EXPECT_EQ(v.range, glm::dvec2(0, 255));
+  expectLidcChestGeometry(v);
 }
 
 TEST(SampleData, LidcNrrdMatchesTheVtkJsOriginal) {
