@@ -5,9 +5,11 @@
 
 #include "cpu/sampler.h"
 #include "cpu/simd_sampler.h"
+#include "core/image.h"
 #include "test_support.h"
 
 using namespace voxray;
+using voxray::test::render;
 
 namespace {
 
@@ -52,17 +54,24 @@ void compareAlongRandomRays(std::array<std::int64_t, 3> dims) {
 
 }  // namespace
 
+// Every test here runs once per instruction set the processor has (AVX-512, AVX2, SSE4...).
 TEST(Simd, MatchesTheScalarSamplerOnEverySupportedType) {
-  compareAlongRandomRays<std::uint8_t>({13, 9, 7});
-  compareAlongRandomRays<std::uint16_t>({13, 9, 7});
-  compareAlongRandomRays<std::int16_t>({13, 9, 7});
-  compareAlongRandomRays<float>({13, 9, 7});
+  forEachSimdTarget([](const char* target) {
+    SCOPED_TRACE(target);
+    compareAlongRandomRays<std::uint8_t>({13, 9, 7});
+    compareAlongRandomRays<std::uint16_t>({13, 9, 7});
+    compareAlongRandomRays<std::int16_t>({13, 9, 7});
+    compareAlongRandomRays<float>({13, 9, 7});
+  });
 }
 
 TEST(Simd, HandlesOneVoxelAxesAndTinyVolumes) {
-  compareAlongRandomRays<std::uint8_t>({5, 1, 3});
-  compareAlongRandomRays<std::uint8_t>({4, 1, 1});  // 4 bytes: the smallest it takes
-  compareAlongRandomRays<std::int16_t>({1, 2, 2});
+  forEachSimdTarget([](const char* target) {
+    SCOPED_TRACE(target);
+    compareAlongRandomRays<std::uint8_t>({5, 1, 3});
+    compareAlongRandomRays<std::uint8_t>({4, 1, 1});  // 4 bytes: the smallest it takes
+    compareAlongRandomRays<std::int16_t>({1, 2, 2});
+  });
 }
 
 TEST(Simd, ReportsItsTarget) {
@@ -72,4 +81,69 @@ TEST(Simd, ReportsItsTarget) {
   Volume tiny = makeVolume({1, 1, 3}, ScalarType::u8);
   EXPECT_FALSE(simdSupports(tiny)) << "fewer than 4 bytes: the scalar path";
   EXPECT_FALSE(simdSupports(makeVolume({4, 4, 4}, ScalarType::f64)));
+}
+
+namespace {
+
+// A smooth field with gradients in every direction, stored as T, and the same values as
+// `Wide` (a type the vectorised path does not take, so the scalar marcher renders it).
+template <typename T, typename Wide>
+std::pair<Volume, Volume> smoothPair(std::array<std::int64_t, 3> dims, double amplitude) {
+  Volume fast = makeVolume(dims, scalarTypeOf<T>()), scalar = makeVolume(dims, scalarTypeOf<Wide>());
+  std::int64_t n = 0;
+  for (int k = 0; k < dims[2]; ++k)
+    for (int j = 0; j < dims[1]; ++j)
+      for (int i = 0; i < dims[0]; ++i, ++n) {
+        double f = 0.5 + 0.25 * std::sin(0.45 * i + 0.2 * j) + 0.25 * std::cos(0.3 * k - 0.35 * j + 0.1 * i);
+        T value = T(std::is_floating_point_v<T> ? f * amplitude : std::round(f * amplitude));
+        fast.voxels<T>()[n] = value;
+        scalar.voxels<Wide>()[n] = Wide(value);
+      }
+  computeRange(fast);
+  computeRange(scalar);
+  return {std::move(fast), std::move(scalar)};
+}
+
+template <typename T, typename Wide>
+void compositeKernelMatchesTheScalarMarcher(double amplitude) {
+  auto [fast, scalar] = smoothPair<T, Wide>({23, 19, 17}, amplitude);
+  ASSERT_TRUE(simdSupports(fast));
+  ASSERT_FALSE(simdSupports(scalar));
+  Scene s;
+  s.image.width = s.image.height = 64;
+  s.camera.position = {60.0, -40.0, 35.0};
+  s.camera.target = {11.0, 9.0, 8.0};
+  s.camera.up = {0.0, 0.0, 1.0};
+  s.render.jitter = false;
+  s.render.step = 0.4;
+  s.tf.range = glm::dvec2(fast.range[0], fast.range[1]);
+  s.tf.opacity_points = {{fast.range[0], 0.0}, {fast.range[1], 0.35}};
+  s.tf.color_points = {{fast.range[0], 0.2, 0.4, 1.0}, {fast.range[1], 1.0, 0.8, 0.3}};
+  s.shading.enabled = true;
+  s.shading.specular = 0.4;
+  s.shading.shininess = 12.0;
+  s.shading.threshold = fast.range[0] + 0.3 * (fast.range[1] - fast.range[0]);
+  // h = 1 takes the 12-row gradient inside and six samples near the border; h = 0.6
+  // always six samples. Headlight and a point light.
+  for (double h : {1.0, 0.6})
+    for (bool headlight : {true, false}) {
+      s.shading.gradient_h = h;
+      s.light.headlight = headlight;
+      s.light.position = glm::dvec3(-30.0, 10.0, 40.0);
+      double db = psnr(toRgba8(render(fast, s)), toRgba8(render(scalar, s)));
+      EXPECT_GE(db, 60.0) << scalarTypeName(fast.type) << " h " << h << " headlight " << headlight;
+    }
+}
+
+}  // namespace
+
+TEST(Simd, CompositeKernelMatchesTheScalarMarcher) {
+  forEachSimdTarget([](const char* target) {
+    SCOPED_TRACE(target);
+    std::printf("  %s\n", target);
+    compositeKernelMatchesTheScalarMarcher<std::uint8_t, std::int32_t>(255.0);
+    compositeKernelMatchesTheScalarMarcher<std::uint16_t, std::int32_t>(4000.0);
+    compositeKernelMatchesTheScalarMarcher<std::int16_t, std::int32_t>(-3000.0);
+    compositeKernelMatchesTheScalarMarcher<float, double>(7.5);
+  });
 }

@@ -21,6 +21,8 @@ namespace {
 
 constexpr int kTileSize = 16;
 constexpr int kBisectionSteps = 10;
+// Samples per vectorised composite call: short enough that early exit wastes little.
+constexpr int kCompositeRun = 16;
 
 // Clips [t0, t1] of the ray o + t·d (index space) to the kept half-space of one plane.
 inline void clipToPlane(glm::vec4 plane, glm::vec3 o, glm::vec3 d, float& t0, float& t1) {
@@ -100,7 +102,24 @@ class Marcher {
     h_ = p.shadingControl.y;
     gradient_to_world_ = glm::mat3(p.gradientToWorld);
     simd_ = simdSupports(volume) && !nearest_;  // the vectorised sampler is trilinear only
-    if (simd_) simd_volume_ = makeSimdVolume(volume);
+    if (simd_) {
+      simd_volume_ = makeSimdVolume(volume);
+      simd_terms_.tf_rgba = &tf_step.rgba[0].x;
+      simd_terms_.tf_size = int(tf_step.rgba.size());
+      simd_terms_.tf_lo = tf_step.lo;
+      simd_terms_.tf_scale = tf_step.scale;
+      simd_terms_.shading = shading_;
+      simd_terms_.headlight = headlight_;
+      simd_terms_.threshold = p.shadingControl.x;
+      simd_terms_.gradient_h = h_;
+      for (int c = 0; c < 3; ++c)
+        for (int r = 0; r < 3; ++r) simd_terms_.gradient_to_world[3 * c + r] = gradient_to_world_[c][r];
+      for (int a = 0; a < 3; ++a) simd_terms_.light_position[a] = p.lightPosition[a], simd_terms_.light_color[a] = p.lightColor[a];
+      simd_terms_.ambient = p.shadingTerms.x;
+      simd_terms_.diffuse = p.shadingTerms.y;
+      simd_terms_.specular = p.shadingTerms.z;
+      simd_terms_.shininess = p.shadingTerms.w;
+    }
   }
 
   // Colour (premultiplied) and alpha of one pixel in one frame, background included.
@@ -184,6 +203,32 @@ class Marcher {
     return taken;
   }
 
+  // The same lattice, in runs for the vectorised kernels: calls visit(k, end) for runs
+  // [k, end) of at most `longest` kept samples that never cross a brick exit, until visit
+  // returns false (having set `end` past the last sample it took). Returns the number of
+  // samples taken.
+  template <typename Visit>
+  [[gnu::always_inline]] std::uint64_t forEachKeptRun(const IndexRay& ray, float j, int n, int longest,
+                                                       Visit&& visit) const {
+    float brick_end = skipping_ ? -1.0f : std::numeric_limits<float>::infinity();
+    std::uint64_t taken = 0;
+    for (int k = 0; k < n;) {
+      float t = ray.t0 + (float(k) + j) * step_;
+      if (t >= brick_end) {
+        if (int next = skipFrom(ray, ray.origin + t * ray.direction, k, j, brick_end); next >= 0) {
+          k = next;
+          continue;
+        }
+      }
+      int end = runEnd(ray, k, n, longest, brick_end, j);
+      bool go_on = visit(k, end);
+      taken += std::uint64_t(end - k);
+      if (!go_on) break;
+      k = end;
+    }
+    return taken;
+  }
+
   // The end of a run of samples from k that the vectorised sampler takes in one call:
   // at most `longest`, and none at or past t_limit (the current brick's exit).
   [[gnu::always_inline]] int runEnd(const IndexRay& ray, int k, int n, int longest, float t_limit, float j) const {
@@ -191,6 +236,9 @@ class Marcher {
     if (t_limit < std::numeric_limits<float>::infinity()) {
       float first_outside = std::ceil((t_limit - ray.t0) / step_ - j);
       end = std::min(end, std::max(k + 1, int(std::min(first_outside, 1e8f))));
+      // The per-sample walkers (and the shader) test t >= t_limit on each sample's rounded
+      // t; end the run where that test would, so both take the same samples.
+      while (end > k + 1 && ray.t0 + (float(end - 1) + j) * step_ >= t_limit) --end;
     }
     return end;
   }
@@ -234,56 +282,41 @@ class Marcher {
     glm::vec3 color(0.0f);
     float alpha = 0.0f;
     const float early_exit = p_.march.x, threshold = p_.shadingControl.x;
-    // Values of samples [run_begin, run_end) from the vectorised sampler; a run never
-    // crosses a brick exit, and early exit wastes at most the rest of one short run.
-    constexpr int kCompositeRun = 16;
-    float run[kCompositeRun];
-    int run_begin = 0, run_end = 0;
-    // The six central-difference neighbours p ± h e_a of every sample of the run: each is a
-    // run along the same ray from a shifted origin, taken once a sample of the run is shaded.
-    float neighbours[6][kCompositeRun];
-    bool have_neighbours = false;
-    std::uint64_t taken = forEachKeptSample(ray, j, n, [&](int k, float t, glm::vec3 pos, float brick_end) {
-      float v;
-      if (simd_) {
-        if (k >= run_end) {
-          run_begin = k;
-          run_end = runEnd(ray, k, n, kCompositeRun, brick_end, j);
-          sampleRunAt(ray.origin, ray, j, run_begin, run_end - run_begin, run);
-          have_neighbours = false;
-        }
-        v = run[k - run_begin];
-      } else {
-        v = value(pos);
-      }
-      glm::vec4 c = tf_step_.lookup(v);
-      if (c.a <= 0.0f) return true;
-      glm::vec3 rgb(c);
-      if (shading_ && v >= threshold) {
-        if (simd_) {
-          if (!have_neighbours) {
-            for (int a = 0; a < 3; ++a) {
-              glm::vec3 offset(0.0f);
-              offset[a] = h_;
-              sampleRunAt(ray.origin + offset, ray, j, run_begin, run_end - run_begin, neighbours[2 * a]);
-              sampleRunAt(ray.origin - offset, ray, j, run_begin, run_end - run_begin, neighbours[2 * a + 1]);
-            }
-            have_neighbours = true;
-          }
-          const int i = k - run_begin;
-          glm::vec3 differences(neighbours[0][i] - neighbours[1][i], neighbours[2][i] - neighbours[3][i],
-                                neighbours[4][i] - neighbours[5][i]);
-          rgb = shadeWithDifferences(rgb, differences, t, ray);
-        } else {
-          rgb = shade(rgb, pos, t, ray);
-        }
-      }
-      float w = (1.0f - alpha) * c.a;
+    // Blends one sample front to back; false once the ray is opaque enough to stop.
+    auto blend = [&](glm::vec3 rgb, float a) {
+      float w = (1.0f - alpha) * a;
       color += w * rgb;
       alpha += w;
       return alpha < early_exit;
+    };
+    if (simd_) {
+      // Colour and alpha of a run of samples from the vectorised kernel; early exit
+      // wastes at most the rest of one run.
+      SimdComposite terms = simd_terms_;
+      for (int a = 0; a < 3; ++a) terms.world_origin[a] = ray.world_origin[a], terms.world_direction[a] = ray.world_direction[a];
+      const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
+      const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
+      alignas(64) float run[4 * kSimdRunMax];
+      samples += forEachKeptRun(ray, j, n, kCompositeRun, [&](int k, int& end) {
+        compositeRun(simd_volume_, terms, o, d, ray.t0, j, step_, k, end - k, run);
+        // Branch-free: a transparent sample adds nothing (its colour is finite).
+        for (int i = 0; i < end - k; ++i)
+          if (!blend(glm::vec3(run[i], run[kSimdRunMax + i], run[2 * kSimdRunMax + i]), run[3 * kSimdRunMax + i])) {
+            end = k + i + 1;
+            return false;
+          }
+        return true;
+      });
+      return glm::vec4(color, alpha);
+    }
+    samples += forEachKeptSample(ray, j, n, [&](int, float t, glm::vec3 pos, float) {
+      float v = value(pos);
+      glm::vec4 c = tf_step_.lookup(v);
+      if (c.a <= 0.0f) return true;
+      glm::vec3 rgb(c);
+      if (shading_ && v >= threshold) rgb = shade(rgb, pos, t, ray);
+      return blend(rgb, c.a);
     });
-    samples += taken;
     return glm::vec4(color, alpha);
   }
 
@@ -291,6 +324,7 @@ class Marcher {
     int n = sampleCount(ray, j);
     float acc = 0.0f;  // the lab's samples are grey (s, s, s, s): C and A stay equal
     const float weight = p_.march.z, early_exit = p_.march.x;
+    // Scalar on purpose, as the isosurface search (204 -> 450 ms vectorised on lab1).
     samples += forEachKeptSample(ray, j, n, [&](int, float, glm::vec3 pos, float) {
       float s = glm::clamp((value(pos) - p_.tfRange.x) * p_.tfRange.z, 0.0f, 1.0f);
       acc += weight * (1.0f - acc) * s;
@@ -357,6 +391,8 @@ class Marcher {
     if (v_prev >= iso) {
       t_hit = ray.t0;  // the ray enters inside the surface (e.g. on a clip plane)
     } else {
+      // Scalar on purpose: runs end at brick exits, so they are short here, and the
+      // vectorised search measured slower (chest isosurface 287 -> 330 ms).
       samples += forEachKeptSample(ray, j, n, [&](int k, float t, glm::vec3 pos, float) {
         if (value(pos) < iso) return true;
         // The previous lattice sample (taken or skipped: both lie below iso) brackets the hit.
@@ -393,6 +429,7 @@ class Marcher {
   float step_;
   bool nearest_ = false, shading_ = false, headlight_ = false, skipping_ = false, simd_ = false;
   SimdVolume simd_volume_;
+  SimdComposite simd_terms_;  // the per-ray fields are filled in composite()
   float h_;
   glm::mat3 gradient_to_world_;
 };

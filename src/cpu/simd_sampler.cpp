@@ -4,6 +4,7 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 
 #include <hwy/highway.h>
+#include <hwy/contrib/math/math-inl.h>
 
 #include "cpu/simd_sampler.h"
 
@@ -12,62 +13,309 @@ namespace voxray {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
-// Voxel values at byte offsets `offset` as floats. Gathers have 32-bit lanes, so 8- and
-// 16-bit voxels come from the 32-bit word that ends at the voxel (or starts at byte 0
-// for the first voxels), shifted per lane: no read ever leaves the volume's data.
-template <class DF, class VI>
-HWY_INLINE hn::Vec<DF> Fetch(DF df, const SimdVolume& v, int size, VI offset) {
-  const hn::RebindToSigned<DF> di;
-  const hn::RebindToUnsigned<DF> du;
-  const auto* base = reinterpret_cast<const int32_t*>(v.data);
-  if (size == 4) return hn::BitCast(df, hn::GatherOffset(di, base, offset));  // float32
-  auto start = hn::Max(hn::Add(offset, hn::Set(di, size - 4)), hn::Zero(di));
-  auto shift = hn::BitCast(du, hn::ShiftLeft<3>(hn::Sub(offset, start)));
-  auto word = hn::BitCast(du, hn::GatherOffset(di, base, start)) >> shift;
-  if (size == 1) return hn::ConvertTo(df, hn::BitCast(di, hn::And(word, hn::Set(du, 0xFFu))));
-  auto low = hn::BitCast(di, hn::ShiftLeft<16>(word));  // the 16 bits at the top
-  return hn::ConvertTo(df, v.type == ScalarType::i16 ? hn::ShiftRight<16>(low)
-                                                     : hn::BitCast(di, hn::ShiftRight<16>(hn::BitCast(du, low))));
-}
+// The volume as broadcast vectors, and its reads. Gathers have 32-bit lanes; 8- and
+// 16-bit voxels come from 32-bit words that lie inside the data (shifted per lane), so
+// no read ever leaves the volume.
+template <class DF>
+struct Lattice {
+  using VF = hn::Vec<DF>;
+  using DI = hn::RebindToSigned<DF>;
+  using DU = hn::RebindToUnsigned<DF>;
+  using VI = hn::Vec<DI>;
+  DF df;
+  DI di;
+  DU du;
+  const SimdVolume& v;
+  const int32_t* base;
+  int size;       // bytes per voxel
+  bool pairs;     // dx = 1: both voxels of an x pair come from one 32-bit word (8/16-bit)
+  bool rows;      // every axis has >= 4 voxels: the 12-row gradient can be used
+  VF max_x, max_y, max_z;
+  VI lo_x, lo_y, lo_z, sy, sz, bytes, ox, oy, oz, last_word;
 
-template <class DF, class V>
-HWY_INLINE V Lerp(DF, V a, V b, V t) {
-  return hn::Add(a, hn::Mul(hn::Sub(b, a), t));  // a + (b - a) * t, as the scalar lerp
-}
+  explicit Lattice(const SimdVolume& volume)
+      : v(volume),
+        base(reinterpret_cast<const int32_t*>(volume.data)),
+        size(volume.type == ScalarType::u8 ? 1 : (volume.type == ScalarType::f32 ? 4 : 2)),
+        pairs(volume.dx == 1 && size < 4),
+        rows(volume.max[0] >= 3.0f && volume.max[1] >= 3.0f && volume.max[2] >= 3.0f),
+        max_x(hn::Set(df, volume.max[0])), max_y(hn::Set(df, volume.max[1])), max_z(hn::Set(df, volume.max[2])),
+        lo_x(hn::Set(di, volume.lower_max[0])), lo_y(hn::Set(di, volume.lower_max[1])), lo_z(hn::Set(di, volume.lower_max[2])),
+        sy(hn::Set(di, volume.stride_y)), sz(hn::Set(di, volume.stride_z)), bytes(hn::Set(di, size)),
+        ox(hn::Set(di, volume.dx * size)), oy(hn::Set(di, volume.dy * size)), oz(hn::Set(di, volume.dz * size)),
+        last_word(hn::Set(di, int32_t(volume.bytes) - 4)) {}
 
-void SampleRun(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
-               int first, int count, float* HWY_RESTRICT out) {
-  const hn::ScalableTag<float> df;
-  const hn::RebindToSigned<decltype(df)> di;
-  const int lanes = int(hn::Lanes(df));
-  const int size = v.type == ScalarType::u8 ? 1 : (v.type == ScalarType::f32 ? 4 : 2);
-  const auto zero = hn::Zero(df);
-  const auto o_x = hn::Set(df, origin[0]), o_y = hn::Set(df, origin[1]), o_z = hn::Set(df, origin[2]);
-  const auto d_x = hn::Set(df, direction[0]), d_y = hn::Set(df, direction[1]), d_z = hn::Set(df, direction[2]);
-  const auto max_x = hn::Set(df, v.max[0]), max_y = hn::Set(df, v.max[1]), max_z = hn::Set(df, v.max[2]);
-  const auto lo_x = hn::Set(di, v.lower_max[0]), lo_y = hn::Set(di, v.lower_max[1]), lo_z = hn::Set(di, v.lower_max[2]);
-  const auto sy = hn::Set(di, v.stride_y), sz = hn::Set(di, v.stride_z), bytes = hn::Set(di, size);
-  const auto ox = hn::Set(di, v.dx * size), oy = hn::Set(di, v.dy * size), oz = hn::Set(di, v.dz * size);
-  alignas(64) float buffer[kSimdRunMax + 16];
-  for (int i = 0; i < count; i += lanes) {
-    auto k = hn::ConvertTo(df, hn::Add(hn::Iota(di, 0), hn::Set(di, first + i)));
-    auto t = hn::Add(hn::Set(df, t0), hn::Mul(hn::Add(k, hn::Set(df, j)), hn::Set(df, step)));
-    auto px = hn::Min(hn::Max(hn::Add(o_x, hn::Mul(t, d_x)), zero), max_x);
-    auto py = hn::Min(hn::Max(hn::Add(o_y, hn::Mul(t, d_y)), zero), max_y);
-    auto pz = hn::Min(hn::Max(hn::Add(o_z, hn::Mul(t, d_z)), zero), max_z);
+  VF ToFloat(hn::Vec<DU> bits) const { return hn::ConvertTo(df, hn::BitCast(di, bits)); }
+  // The low and high 16-bit halves of 32-bit words, signed or not as the voxel type.
+  VF Low16(VI word) const {
+    if (v.type == ScalarType::i16) return hn::ConvertTo(df, hn::ShiftRight<16>(hn::ShiftLeft<16>(word)));
+    return ToFloat(hn::And(hn::BitCast(du, word), hn::Set(du, 0xFFFFu)));
+  }
+  VF High16(VI word) const {
+    if (v.type == ScalarType::i16) return hn::ConvertTo(df, hn::ShiftRight<16>(word));
+    return ToFloat(hn::ShiftRight<16>(hn::BitCast(du, word)));
+  }
+
+  // One voxel at byte offset `offset`: the word that ends at it (or starts at byte 0).
+  VF Fetch(VI offset) const {
+    if (size == 4) return hn::BitCast(df, hn::GatherOffset(di, base, offset));  // float32
+    auto start = hn::Max(hn::Add(offset, hn::Set(di, size - 4)), hn::Zero(di));
+    auto shift = hn::BitCast(du, hn::ShiftLeft<3>(hn::Sub(offset, start)));
+    auto word = hn::BitCast(du, hn::GatherOffset(di, base, start)) >> shift;
+    if (size == 1) return ToFloat(hn::And(word, hn::Set(du, 0xFFu)));
+    return High16(hn::BitCast(di, hn::ShiftLeft<16>(word)));
+  }
+  // The voxel at byte offset `offset` and its +x neighbour (which exists: a cell's lower
+  // corner is at most n - 2): one word for 8- and 16-bit voxels.
+  void FetchPair(VI offset, VF& first, VF& second) const {
+    if (!pairs) {
+      first = Fetch(offset);
+      second = Fetch(hn::Add(offset, ox));
+    } else if (size == 1) {
+      auto start = hn::Min(offset, last_word);
+      auto shift = hn::BitCast(du, hn::ShiftLeft<3>(hn::Sub(offset, start)));
+      auto word = hn::BitCast(du, hn::GatherOffset(di, base, start)) >> shift;
+      first = ToFloat(hn::And(word, hn::Set(du, 0xFFu)));
+      second = ToFloat(hn::And(hn::ShiftRight<8>(word), hn::Set(du, 0xFFu)));
+    } else {
+      auto word = hn::GatherOffset(di, base, offset);  // 2 * index + 4 <= bytes
+      first = Low16(word);
+      second = High16(word);
+    }
+  }
+  // Voxels x-1 .. x+2 of a row, `offset` the byte offset of x-1 (the caller keeps x-1 and
+  // x+2 inside the row).
+  void FetchRow4(VI offset, VF a[4]) const {
+    if (size == 1) {
+      auto word = hn::BitCast(du, hn::GatherOffset(di, base, offset));
+      const auto byte = hn::Set(du, 0xFFu);
+      a[0] = ToFloat(hn::And(word, byte));
+      a[1] = ToFloat(hn::And(hn::ShiftRight<8>(word), byte));
+      a[2] = ToFloat(hn::And(hn::ShiftRight<16>(word), byte));
+      a[3] = ToFloat(hn::ShiftRight<24>(word));
+    } else if (size == 2) {
+      auto w0 = hn::GatherOffset(di, base, offset), w1 = hn::GatherOffset(di, base, hn::Add(offset, hn::Set(di, 4)));
+      a[0] = Low16(w0), a[1] = High16(w0), a[2] = Low16(w1), a[3] = High16(w1);
+    } else {
+      for (int c = 0; c < 4; ++c)
+        a[c] = hn::BitCast(df, hn::GatherOffset(di, base, hn::Add(offset, hn::Set(di, 4 * c))));
+    }
+  }
+
+  // Trilinear value at index-space positions, clamped to the voxel centres: the same
+  // arithmetic, in the same order, as VoxelSampler::trilinear.
+  VF Trilinear(VF px, VF py, VF pz) const {
+    const auto zero = hn::Zero(df);
+    px = hn::Min(hn::Max(px, zero), max_x);
+    py = hn::Min(hn::Max(py, zero), max_y);
+    pz = hn::Min(hn::Max(pz, zero), max_z);
     auto ix = hn::Min(hn::ConvertTo(di, px), lo_x), iy = hn::Min(hn::ConvertTo(di, py), lo_y),
          iz = hn::Min(hn::ConvertTo(di, pz), lo_z);
     auto fx = hn::Sub(px, hn::ConvertTo(df, ix)), fy = hn::Sub(py, hn::ConvertTo(df, iy)),
          fz = hn::Sub(pz, hn::ConvertTo(df, iz));
     auto b = hn::Mul(hn::Add(ix, hn::Add(hn::Mul(iy, sy), hn::Mul(iz, sz))), bytes);
-    auto c00 = Lerp(df, Fetch(df, v, size, b), Fetch(df, v, size, hn::Add(b, ox)), fx);
-    auto c10 = Lerp(df, Fetch(df, v, size, hn::Add(b, oy)), Fetch(df, v, size, hn::Add(b, hn::Add(oy, ox))), fx);
-    auto c01 = Lerp(df, Fetch(df, v, size, hn::Add(b, oz)), Fetch(df, v, size, hn::Add(b, hn::Add(oz, ox))), fx);
-    auto c11 = Lerp(df, Fetch(df, v, size, hn::Add(b, hn::Add(oz, oy))), Fetch(df, v, size, hn::Add(b, hn::Add(oz, hn::Add(oy, ox)))), fx);
-    auto value = Lerp(df, Lerp(df, c00, c10, fy), Lerp(df, c01, c11, fy), fz);
+    VF a, c;
+    FetchPair(b, a, c);
+    auto c00 = Lerp(a, c, fx);
+    FetchPair(hn::Add(b, oy), a, c);
+    auto c10 = Lerp(a, c, fx);
+    FetchPair(hn::Add(b, oz), a, c);
+    auto c01 = Lerp(a, c, fx);
+    FetchPair(hn::Add(b, hn::Add(oz, oy)), a, c);
+    auto c11 = Lerp(a, c, fx);
+    return Lerp(Lerp(c00, c10, fy), Lerp(c01, c11, fy), fz);
+  }
+
+  // Central differences f(p + e_a) - f(p - e_a) (h = 1) for positions whose cell and its
+  // neighbours lie inside the volume (1 <= p < n - 2 on every axis; other lanes give
+  // unused numbers from reads that stay inside). Trilinear interpolation is linear and
+  // shift-invariant, so this is the trilinear interpolation of the voxels' own central
+  // differences: 12 rows of voxels instead of 6 x 8 single voxels.
+  void RowDifferences(VF px, VF py, VF pz, VF& dx, VF& dy, VF& dz) const {
+    const auto one = hn::Set(df, 1.0f);
+    auto cx = hn::Min(hn::Max(px, one), hn::Sub(max_x, hn::Set(df, 2.0f)));
+    auto cy = hn::Min(hn::Max(py, one), hn::Sub(max_y, hn::Set(df, 2.0f)));
+    auto cz = hn::Min(hn::Max(pz, one), hn::Sub(max_z, hn::Set(df, 2.0f)));
+    auto ix = hn::ConvertTo(di, cx), iy = hn::ConvertTo(di, cy), iz = hn::ConvertTo(di, cz);
+    auto fx = hn::Sub(px, hn::ConvertTo(df, ix)), fy = hn::Sub(py, hn::ConvertTo(df, iy)),
+         fz = hn::Sub(pz, hn::ConvertTo(df, iz));
+    auto b = hn::Mul(hn::Add(ix, hn::Add(hn::Mul(iy, sy), hn::Mul(iz, sz))), bytes);  // voxel (i, j, k)
+    const auto y1 = hn::Mul(sy, bytes), z1 = hn::Mul(sz, bytes);
+    // The four rows of the cell: values along x and the x differences.
+    VF a[4];
+    VF r[2][2], gx[2][2];  // [y][z]
+    for (int y = 0; y < 2; ++y)
+      for (int z = 0; z < 2; ++z) {
+        auto row = hn::Add(b, hn::Add(y ? y1 : hn::Zero(di), z ? z1 : hn::Zero(di)));
+        FetchRow4(hn::Sub(row, bytes), a);
+        r[y][z] = Lerp(a[1], a[2], fx);
+        gx[y][z] = Lerp(hn::Sub(a[2], a[0]), hn::Sub(a[3], a[1]), fx);
+      }
+    // Rows one before and one after the cell in y and in z.
+    auto rowValue = [&](VI row) {
+      VF first, second;
+      FetchPair(row, first, second);
+      return Lerp(first, second, fx);
+    };
+    const auto y2 = hn::Add(y1, y1), z2 = hn::Add(z1, z1);
+    VF y_before[2], y_after[2], z_before[2], z_after[2];
+    for (int z = 0; z < 2; ++z) {
+      auto plane = z ? hn::Add(b, z1) : b;
+      y_before[z] = rowValue(hn::Sub(plane, y1));
+      y_after[z] = rowValue(hn::Add(plane, y2));
+    }
+    for (int y = 0; y < 2; ++y) {
+      auto line = y ? hn::Add(b, y1) : b;
+      z_before[y] = rowValue(hn::Sub(line, z1));
+      z_after[y] = rowValue(hn::Add(line, z2));
+    }
+    dx = Lerp(Lerp(gx[0][0], gx[1][0], fy), Lerp(gx[0][1], gx[1][1], fy), fz);
+    dy = Lerp(Lerp(hn::Sub(r[1][0], y_before[0]), hn::Sub(y_after[0], r[0][0]), fy),
+              Lerp(hn::Sub(r[1][1], y_before[1]), hn::Sub(y_after[1], r[0][1]), fy), fz);
+    dz = Lerp(Lerp(hn::Sub(r[0][1], z_before[0]), hn::Sub(z_after[0], r[0][0]), fz),
+              Lerp(hn::Sub(r[1][1], z_before[1]), hn::Sub(z_after[1], r[1][0]), fz), fy);
+  }
+  // Lanes for which RowDifferences holds.
+  hn::Mask<DF> RowInterior(VF px, VF py, VF pz) const {
+    const auto one = hn::Set(df, 1.0f);
+    auto in_x = hn::And(hn::Ge(px, one), hn::Lt(px, hn::Sub(max_x, one)));
+    auto in_y = hn::And(hn::Ge(py, one), hn::Lt(py, hn::Sub(max_y, one)));
+    auto in_z = hn::And(hn::Ge(pz, one), hn::Lt(pz, hn::Sub(max_z, one)));
+    return hn::And(in_x, hn::And(in_y, in_z));
+  }
+
+  static VF Lerp(VF a, VF b, VF t) { return hn::Add(a, hn::Mul(hn::Sub(b, a), t)); }  // as the scalar lerp
+};
+
+// Sample positions t_i = t0 + (first + i + j) * step along the ray, for lanes i.
+template <class DF>
+struct RaySamples {
+  using VF = hn::Vec<DF>;
+  VF o_x, o_y, o_z, d_x, d_y, d_z, t0, j, step;
+  RaySamples(DF df, const float* origin, const float* direction, float t0_, float j_, float step_)
+      : o_x(hn::Set(df, origin[0])), o_y(hn::Set(df, origin[1])), o_z(hn::Set(df, origin[2])),
+        d_x(hn::Set(df, direction[0])), d_y(hn::Set(df, direction[1])), d_z(hn::Set(df, direction[2])),
+        t0(hn::Set(df, t0_)), j(hn::Set(df, j_)), step(hn::Set(df, step_)) {}
+  VF T(DF df, int first) const {
+    const hn::RebindToSigned<DF> di;
+    auto k = hn::ConvertTo(df, hn::Add(hn::Iota(di, 0), hn::Set(di, first)));
+    return hn::Add(t0, hn::Mul(hn::Add(k, j), step));
+  }
+  // origin + t * direction, unfused as in the scalar code
+  VF X(VF t) const { return hn::Add(o_x, hn::Mul(t, d_x)); }
+  VF Y(VF t) const { return hn::Add(o_y, hn::Mul(t, d_y)); }
+  VF Z(VF t) const { return hn::Add(o_z, hn::Mul(t, d_z)); }
+};
+
+void SampleRun(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
+               int first, int count, float* HWY_RESTRICT out) {
+  const hn::ScalableTag<float> df;
+  const int lanes = int(hn::Lanes(df));
+  const Lattice<decltype(df)> lattice(v);
+  const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
+  alignas(64) float buffer[kSimdRunMax + 16];
+  for (int i = 0; i < count; i += lanes) {
+    auto t = ray.T(df, first + i);
+    auto value = lattice.Trilinear(ray.X(t), ray.Y(t), ray.Z(t));
     hn::Store(value, df, buffer + i);
   }
   for (int i = 0; i < count; ++i) out[i] = buffer[i];
+}
+
+// x^e for x >= 0, as std::pow: 0^0 = 1, 0^e = 0.
+template <class DF, class V>
+HWY_INLINE V Power(DF df, V x, float e) {
+  auto positive = hn::Gt(x, hn::Zero(df));
+  auto safe = hn::IfThenElse(positive, x, hn::Set(df, 1.0f));
+  auto p = hn::Exp(df, hn::Mul(hn::Set(df, e), hn::Log(df, safe)));
+  return hn::IfThenElse(positive, p, hn::Set(df, e == 0.0f ? 1.0f : 0.0f));
+}
+
+void CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origin, const float* direction,
+                  float t0, float j, float step, int first, int count, float* HWY_RESTRICT rgba) {
+  const hn::ScalableTag<float> df;
+  const hn::RebindToSigned<decltype(df)> di;
+  using VF = hn::Vec<decltype(df)>;
+  const int lanes = int(hn::Lanes(df));
+  const Lattice<decltype(df)> lattice(v);
+  const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
+  const bool rows = s.gradient_h == 1.0f && lattice.rows;
+  const auto zero = hn::Zero(df), one = hn::Set(df, 1.0f);
+  const auto tf_lo = hn::Set(df, s.tf_lo), tf_scale = hn::Set(df, s.tf_scale);
+  const auto tf_last = hn::Set(df, float(s.tf_size - 1));
+  const auto tf_last_cell = hn::Set(di, s.tf_size - 2);
+  const auto threshold = hn::Set(df, s.threshold);
+  const float inverse_2h = 1.0f / (2.0f * s.gradient_h);
+  VF m[9];
+  for (int c = 0; c < 9; ++c) m[c] = hn::Set(df, s.gradient_to_world[c] * inverse_2h);
+  const VF wd[3] = {hn::Set(df, s.world_direction[0]), hn::Set(df, s.world_direction[1]), hn::Set(df, s.world_direction[2])};
+  const VF light[3] = {hn::Set(df, s.light_color[0]), hn::Set(df, s.light_color[1]), hn::Set(df, s.light_color[2])};
+  const auto ambient = hn::Set(df, s.ambient), diffuse_k = hn::Set(df, s.diffuse), specular_k = hn::Set(df, s.specular);
+  const auto h = hn::Set(df, s.gradient_h);
+
+  for (int i = 0; i < count; i += lanes) {
+    auto t = ray.T(df, first + i);
+    auto px = ray.X(t), py = ray.Y(t), pz = ray.Z(t);
+    auto value = lattice.Trilinear(px, py, pz);
+
+    // The TF, as TransferTable::lookup.
+    auto x = hn::Min(hn::Max(hn::Mul(hn::Sub(value, tf_lo), tf_scale), zero), tf_last);
+    auto cell = hn::Min(hn::ConvertTo(di, x), tf_last_cell);
+    auto f = hn::Sub(x, hn::ConvertTo(df, cell));
+    auto entry = hn::ShiftLeft<2>(cell);
+    auto tf = [&](int ch) {
+      auto e0 = hn::GatherIndex(df, s.tf_rgba, hn::Add(entry, hn::Set(di, ch)));
+      auto e1 = hn::GatherIndex(df, s.tf_rgba, hn::Add(entry, hn::Set(di, ch + 4)));
+      return hn::Add(e0, hn::Mul(hn::Sub(e1, e0), f));
+    };
+    VF c[4] = {zero, zero, zero, tf(3)};
+    // Alpha first: where every sample is transparent, the colour is not read (0 is stored).
+    auto visible = hn::And(hn::FirstN(df, size_t(count - i)), hn::Gt(c[3], zero));
+    if (hn::AllFalse(df, visible)) {
+      for (int ch = 0; ch < 4; ++ch) hn::Store(c[ch], df, rgba + ch * kSimdRunMax + i);
+      continue;
+    }
+    for (int ch = 0; ch < 3; ++ch) c[ch] = tf(ch);
+
+    auto shaded = hn::And(visible, hn::Ge(value, threshold));
+    if (s.shading && !hn::AllFalse(df, shaded)) {
+      VF dx, dy, dz;
+      if (rows && hn::AllTrue(df, hn::Or(hn::Not(shaded), lattice.RowInterior(px, py, pz)))) {
+        lattice.RowDifferences(px, py, pz, dx, dy, dz);
+      } else {
+        dx = hn::Sub(lattice.Trilinear(hn::Add(px, h), py, pz), lattice.Trilinear(hn::Sub(px, h), py, pz));
+        dy = hn::Sub(lattice.Trilinear(px, hn::Add(py, h), pz), lattice.Trilinear(px, hn::Sub(py, h), pz));
+        dz = hn::Sub(lattice.Trilinear(px, py, hn::Add(pz, h)), lattice.Trilinear(px, py, hn::Sub(pz, h)));
+      }
+      // Blinn-Phong, as the scalar Marcher::shadeWithDifferences.
+      VF g[3];
+      for (int r = 0; r < 3; ++r) g[r] = hn::MulAdd(m[r], dx, hn::MulAdd(m[3 + r], dy, hn::Mul(m[6 + r], dz)));
+      auto len = hn::Sqrt(hn::MulAdd(g[0], g[0], hn::MulAdd(g[1], g[1], hn::Mul(g[2], g[2]))));
+      auto inverse = hn::IfThenElseZero(hn::Gt(len, zero), hn::Div(hn::Set(df, -1.0f), len));
+      VF n[3] = {hn::Mul(g[0], inverse), hn::Mul(g[1], inverse), hn::Mul(g[2], inverse)};
+      VF l[3], hv[3];
+      if (s.headlight) {
+        for (int r = 0; r < 3; ++r) l[r] = hn::Neg(wd[r]);
+      } else {
+        for (int r = 0; r < 3; ++r)
+          l[r] = hn::Sub(hn::Set(df, s.light_position[r]), hn::MulAdd(t, wd[r], hn::Set(df, s.world_origin[r])));
+        auto inv_l = hn::Div(one, hn::Sqrt(hn::MulAdd(l[0], l[0], hn::MulAdd(l[1], l[1], hn::Mul(l[2], l[2])))));
+        for (int r = 0; r < 3; ++r) l[r] = hn::Mul(l[r], inv_l);
+      }
+      for (int r = 0; r < 3; ++r) hv[r] = hn::Sub(l[r], wd[r]);
+      auto inv_h = hn::Div(one, hn::Sqrt(hn::MulAdd(hv[0], hv[0], hn::MulAdd(hv[1], hv[1], hn::Mul(hv[2], hv[2])))));
+      auto diffuse = hn::Max(hn::MulAdd(n[0], l[0], hn::MulAdd(n[1], l[1], hn::Mul(n[2], l[2]))), zero);
+      auto lit = hn::MulAdd(diffuse_k, diffuse, ambient);
+      auto specular = zero;
+      if (s.specular > 0.0f) {
+        auto nh = hn::Mul(hn::MulAdd(n[0], hv[0], hn::MulAdd(n[1], hv[1], hn::Mul(n[2], hv[2]))), inv_h);
+        specular = hn::Mul(specular_k, Power(df, hn::Max(nh, zero), s.shininess));
+      }
+      for (int r = 0; r < 3; ++r)
+        c[r] = hn::IfThenElse(shaded, hn::Mul(hn::MulAdd(c[r], lit, specular), light[r]), c[r]);
+    }
+    for (int ch = 0; ch < 4; ++ch) hn::Store(c[ch], df, rgba + ch * kSimdRunMax + i);
+  }
 }
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
@@ -80,6 +328,7 @@ HWY_AFTER_NAMESPACE();
 namespace voxray {
 
 HWY_EXPORT(SampleRun);
+HWY_EXPORT(CompositeRun);
 HWY_EXPORT(TargetName);
 
 bool simdSupports(const Volume& volume) {
@@ -111,7 +360,22 @@ void sampleRun(const SimdVolume& volume, const float origin[3], const float dire
   HWY_DYNAMIC_DISPATCH(SampleRun)(volume, origin, direction, t0, j, step, first, count, out);
 }
 
+void compositeRun(const SimdVolume& volume, const SimdComposite& terms, const float origin[3],
+                  const float direction[3], float t0, float j, float step, int first, int count, float* rgba) {
+  HWY_DYNAMIC_DISPATCH(CompositeRun)(volume, terms, origin, direction, t0, j, step, first, count, rgba);
+}
+
 const char* simdTargetName() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }
+
+void forEachSimdTarget(const std::function<void(const char* target)>& body) {
+  for (std::int64_t target : hwy::SupportedAndGeneratedTargets()) {
+    hwy::SetSupportedTargetsForTest(target);
+    hwy::GetChosenTarget().Update(hwy::SupportedTargets());
+    body(hwy::TargetName(target));
+  }
+  hwy::SetSupportedTargetsForTest(0);
+  hwy::GetChosenTarget().Update(hwy::SupportedTargets());
+}
 
 }  // namespace voxray
 #endif

@@ -4,6 +4,7 @@
 // processor has. Same arithmetic, in the same order, as VoxelSampler::trilinear.
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 
 #include "core/volume.h"
 
@@ -30,7 +31,35 @@ inline constexpr int kSimdRunMax = 64;
 void sampleRun(const SimdVolume& volume, const float origin[3], const float direction[3], float t0, float j,
                float step, int first, int count, float* out);
 
+// What the vectorised composite kernel needs besides the volume: the TF table (as baked,
+// with the step's opacity correction applied) and the Blinn-Phong terms of DESIGN.md §5.
+struct SimdComposite {
+  const float* tf_rgba = nullptr;  // tf_size entries of straight RGB and alpha
+  int tf_size = 0;
+  float tf_lo = 0.0f, tf_scale = 1.0f;
+  bool shading = false, headlight = true;
+  float threshold = 0.0f;                // shade samples at or above this value
+  float gradient_h = 1.0f;               // central-difference offset, voxels
+  float gradient_to_world[9] = {};       // column-major, index gradient -> world gradient
+  float light_position[3] = {}, light_color[3] = {};
+  float ambient = 0.0f, diffuse = 0.0f, specular = 0.0f, shininess = 0.0f;
+  float world_origin[3] = {}, world_direction[3] = {};  // the ray, for the light vectors
+};
+
+// For samples [first, first + count) of the ray (as in sampleRun): the colour (shaded
+// where DESIGN.md §5 shades it, straight) and the alpha from the TF, written to
+// rgba[c * kSimdRunMax + i] for channel c. The gradient is the central difference
+// f(p + h e_a) - f(p - h e_a); for h = 1 away from the border it comes from the 12 voxel
+// rows around the cell (the same number: trilinear interpolation is linear and
+// shift-invariant), otherwise from six trilinear samples.
+void compositeRun(const SimdVolume& volume, const SimdComposite& terms, const float origin[3],
+                  const float direction[3], float t0, float j, float step, int first, int count, float* rgba);
+
 // The instruction set the dispatcher picked, for --stats and the benchmark.
 const char* simdTargetName();
+
+// For tests: runs `body` once with the dispatcher forced to each instruction set this
+// processor supports (e.g. AVX-512, AVX2, SSE4), then restores the normal choice.
+void forEachSimdTarget(const std::function<void(const char* target)>& body);
 
 }  // namespace voxray
