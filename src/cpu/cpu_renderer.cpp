@@ -344,7 +344,6 @@ class Marcher {
     const bool leap = skipping_ && (mip || minip);
     float brick_end = leap ? -1.0f : std::numeric_limits<float>::infinity();
     std::uint64_t taken = 0;
-    float run[kSimdRunMax];
     for (int k = 0; k < n;) {
       float t = ray.t0 + (float(k) + j) * step_;
       glm::vec3 pos = ray.origin + t * ray.direction;
@@ -359,12 +358,9 @@ class Marcher {
       }
       if (simd_) {  // the samples up to the brick's exit in one vectorised call
         int end = runEnd(ray, k, n, kSimdRunMax, brick_end, j);
-        sampleRunAt(ray.origin, ray, j, k, end - k, run);
-        for (int i = 0; i < end - k; ++i) {
-          lo = std::min(lo, run[i]);
-          hi = std::max(hi, run[i]);
-          sum += run[i];
-        }
+        const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
+        const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
+        reduceRun(simd_volume_, o, d, ray.t0, j, step_, k, end - k, &lo, &hi, &sum);
         taken += std::uint64_t(end - k);
         k = end;
         continue;

@@ -222,6 +222,26 @@ void SampleRun(const SimdVolume& v, const float* origin, const float* direction,
   for (int i = 0; i < count; ++i) out[i] = buffer[i];
 }
 
+void ReduceRun(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
+               int first, int count, float* lo, float* hi, double* sum) {
+  const hn::ScalableTag<float> df;
+  const int lanes = int(hn::Lanes(df));
+  const Lattice<decltype(df)> lattice(v);
+  const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
+  auto low = hn::Set(df, *lo), high = hn::Set(df, *hi), total = hn::Zero(df);
+  for (int i = 0; i < count; i += lanes) {
+    auto t = ray.T(df, first + i);
+    auto value = lattice.Trilinear(ray.X(t), ray.Y(t), ray.Z(t));
+    auto valid = hn::FirstN(df, size_t(count - i));
+    low = hn::IfThenElse(valid, hn::Min(low, value), low);
+    high = hn::IfThenElse(valid, hn::Max(high, value), high);
+    total = hn::Add(total, hn::IfThenElseZero(valid, value));
+  }
+  *lo = hn::GetLane(hn::MinOfLanes(df, low));
+  *hi = hn::GetLane(hn::MaxOfLanes(df, high));
+  *sum += double(hn::GetLane(hn::SumOfLanes(df, total)));
+}
+
 // x^e for x >= 0, as std::pow: 0^0 = 1, 0^e = 0.
 template <class DF, class V>
 HWY_INLINE V Power(DF df, V x, float e) {
@@ -329,6 +349,7 @@ namespace voxray {
 
 HWY_EXPORT(SampleRun);
 HWY_EXPORT(CompositeRun);
+HWY_EXPORT(ReduceRun);
 HWY_EXPORT(TargetName);
 
 bool simdSupports(const Volume& volume) {
@@ -358,6 +379,11 @@ SimdVolume makeSimdVolume(const Volume& volume) {
 void sampleRun(const SimdVolume& volume, const float origin[3], const float direction[3], float t0, float j,
                float step, int first, int count, float* out) {
   HWY_DYNAMIC_DISPATCH(SampleRun)(volume, origin, direction, t0, j, step, first, count, out);
+}
+
+void reduceRun(const SimdVolume& volume, const float origin[3], const float direction[3], float t0, float j,
+               float step, int first, int count, float* lo, float* hi, double* sum) {
+  HWY_DYNAMIC_DISPATCH(ReduceRun)(volume, origin, direction, t0, j, step, first, count, lo, hi, sum);
 }
 
 void compositeRun(const SimdVolume& volume, const SimdComposite& terms, const float origin[3],
