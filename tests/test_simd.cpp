@@ -1,6 +1,7 @@
 // The vectorised sampler must give the scalar sampler's values at the same positions.
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <random>
 
 #include "cpu/sampler.h"
@@ -42,13 +43,25 @@ void compareAlongRandomRays(std::array<std::int64_t, 3> dims) {
     const int first = ray % 5, count = 1 + ray % kSimdRunMax;
     float out[kSimdRunMax];
     sampleRun(sv, o, d, t0, j, step, first, count, out);
+    float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+    double sum = 0.0;
     for (int i = 0; i < count; ++i) {
       float t = t0 + (float(first + i) + j) * step;
       glm::vec3 p = glm::vec3(o[0], o[1], o[2]) + t * glm::vec3(d[0], d[1], d[2]);
       float expected = scalar.trilinear(p);
       ASSERT_NEAR(out[i], expected, 1e-3f * std::max(1.0f, std::abs(expected)))
           << scalarTypeName(v.type) << " ray " << ray << " sample " << i;
+      lo = std::min(lo, out[i]);
+      hi = std::max(hi, out[i]);
+      sum += out[i];
     }
+    // The reduction kernel (MIP, MinIP, average) over the same run.
+    float run_lo = std::numeric_limits<float>::infinity(), run_hi = -run_lo;
+    double run_sum = 0.0;
+    reduceRun(sv, o, d, t0, j, step, first, count, &run_lo, &run_hi, &run_sum);
+    ASSERT_EQ(run_lo, lo) << scalarTypeName(v.type) << " ray " << ray;
+    ASSERT_EQ(run_hi, hi) << scalarTypeName(v.type) << " ray " << ray;
+    ASSERT_NEAR(run_sum, sum, 1e-5 * count * std::max(std::abs(lo), std::abs(hi)) + 1e-6);
   }
 }
 
