@@ -11,6 +11,7 @@
 #include <tbb/task_arena.h>
 
 #include "core/blue_noise.h"
+#include "core/error.h"
 #include "core/empty_space.h"
 #include "cpu/sampler.h"
 #include "cpu/simd_sampler.h"
@@ -437,45 +438,72 @@ RayInterval primaryRay(const RenderParams& params, int x, int y) {
   return {r.world_origin, r.world_direction, r.t0, r.t1};
 }
 
-Image renderCpu(const Volume& volume, const RenderParams& params, const TransferTable& tf, int threads,
-                RenderStats* stats, const BrickGrid* grid) {
+CpuRenderer::CpuRenderer(const Volume& volume, const BrickGrid* grid) : volume_(volume) {
+  if (grid) grid_ = *grid;
+}
+
+void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParams& params) {
+  tf_ = tf;
+  tf_step_ = opacityCorrected(tf, params.dims.w, params.tfRange.w);
+  occupied_.clear();
+  if (params.mode.w != 0) {
+    if (grid_.range.empty()) grid_ = buildBrickGrid(volume_);
+    occupied_ = occupancy(grid_, tf, params);
+  }
+}
+
+void CpuRenderer::addFrame(const RenderParams& params, int frame, PixelRect rect, Image& sum, int threads,
+                           RenderStats* stats) const {
   auto start = std::chrono::steady_clock::now();
-  const int width = params.image.x, height = params.image.y;
-  // Without jitter every frame is the same picture: render it once.
-  const int frames = params.march.y != 0.0f ? std::max(1, params.image.z) : 1;
-  TransferTable tf_step = opacityCorrected(tf, params.dims.w, params.tfRange.w);
-  BrickGrid own_grid;
-  if (!grid && params.mode.w != 0) own_grid = buildBrickGrid(volume);
-  const BrickGrid& bricks = grid ? *grid : own_grid;
-  std::vector<std::uint8_t> occupied;
-  if (params.mode.w != 0) occupied = occupancy(bricks, tf, params);
-  Image image(width, height);
+  VOXRAY_CHECK(sum.width == params.image.x && sum.height == params.image.y);
+  rect.x0 = std::max(rect.x0, 0), rect.y0 = std::max(rect.y0, 0);
+  rect.x1 = std::min(rect.x1, sum.width), rect.y1 = std::min(rect.y1, sum.height);
   std::atomic<std::uint64_t> total_samples{0};
   int thread_count = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
-  tbb::task_arena arena(thread_count);
-
-  visitScalarType(volume.type, [&](auto tag) {
-    using T = decltype(tag);
-    Marcher<T> marcher(volume, params, tf, tf_step, bricks, occupied);
-    arena.execute([&] {
-      tbb::parallel_for(tbb::blocked_range2d<int>(0, height, kTileSize, 0, width, kTileSize),
-                        [&](const tbb::blocked_range2d<int>& tile) {
-                          std::uint64_t samples = 0;
-                          for (int y = tile.rows().begin(); y < tile.rows().end(); ++y)
-                            for (int x = tile.cols().begin(); x < tile.cols().end(); ++x) {
-                              glm::vec4 sum(0.0f);
-                              for (int f = 0; f < frames; ++f) sum += marcher.pixel(x, y, f, samples);
-                              image.at(x, y) = sum / float(frames);
-                            }
-                          total_samples += samples;
-                        });
+  if (rect.x0 < rect.x1 && rect.y0 < rect.y1) {
+    tbb::task_arena arena(thread_count);
+    visitScalarType(volume_.type, [&](auto tag) {
+      using T = decltype(tag);
+      Marcher<T> marcher(volume_, params, tf_, tf_step_, grid_, occupied_);
+      arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range2d<int>(rect.y0, rect.y1, kTileSize, rect.x0, rect.x1, kTileSize),
+                          [&](const tbb::blocked_range2d<int>& tile) {
+                            std::uint64_t samples = 0;
+                            for (int y = tile.rows().begin(); y < tile.rows().end(); ++y)
+                              for (int x = tile.cols().begin(); x < tile.cols().end(); ++x)
+                                sum.at(x, y) += marcher.pixel(x, y, frame, samples);
+                            total_samples += samples;
+                          });
+      });
     });
-  });
-
+  }
   if (stats) {
     stats->ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     stats->samples = total_samples.load();
     stats->threads = thread_count;
+  }
+}
+
+Image renderCpu(const Volume& volume, const RenderParams& params, const TransferTable& tf, int threads,
+                RenderStats* stats, const BrickGrid* grid) {
+  auto start = std::chrono::steady_clock::now();
+  // Without jitter every frame is the same picture: render it once.
+  const int frames = params.march.y != 0.0f ? std::max(1, params.image.z) : 1;
+  CpuRenderer renderer(volume, grid);
+  renderer.setTransferFunction(tf, params);
+  Image image(params.image.x, params.image.y);
+  RenderStats frame_stats;
+  std::uint64_t samples = 0;
+  for (int f = 0; f < frames; ++f) {
+    renderer.addFrame(params, f, {0, 0, image.width, image.height}, image, threads, &frame_stats);
+    samples += frame_stats.samples;
+  }
+  if (frames > 1)
+    for (glm::vec4& pixel : image.pixels) pixel /= float(frames);
+  if (stats) {
+    stats->ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    stats->samples = samples;
+    stats->threads = frame_stats.threads;
   }
   return image;
 }

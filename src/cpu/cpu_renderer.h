@@ -3,6 +3,7 @@
 // The same parameters give the same image whatever the thread count (every pixel
 // depends only on its own coordinates and frame index).
 #include <cstdint>
+#include <vector>
 
 #include "core/empty_space.h"
 #include "core/image.h"
@@ -18,9 +19,39 @@ struct RenderStats {
   int threads = 0;
 };
 
-// `tf` is the baked table (uncorrected); the opacity correction for the step is done
-// here. threads <= 0 uses every hardware thread. `grid`: the volume's brick grid for
-// empty-space skipping (built here when null and params.mode.w asks for skipping).
+// A pixel rectangle [x0, x1) x [y0, y1), rows top-down as in Image.
+struct PixelRect {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+};
+
+// The CPU renderer with its state, as GlRenderer has it: the volume and its brick grid
+// (built once), and the TF with what derives from it. The viewer renders with it frame by
+// frame and tile by tile when the OpenGL at hand is a software one.
+class CpuRenderer {
+ public:
+  // Keeps a reference to `volume`, which must outlive the renderer. `grid`: the volume's
+  // brick grid when the caller has it (copied), else built here when skipping needs it.
+  explicit CpuRenderer(const Volume& volume, const BrickGrid* grid = nullptr);
+  // `tf` is the baked table (uncorrected); the opacity correction for params' step and
+  // the occupancy map for params' mode are made here.
+  void setTransferFunction(const TransferTable& tf, const RenderParams& params);
+  // Adds frame `frame` of the progressive sequence (its jitter offsets) for the pixels of
+  // `rect` to `sum`, an image of params' size, background included. threads <= 0 uses
+  // every hardware thread. Needs setTransferFunction with the same step and mode.
+  void addFrame(const RenderParams& params, int frame, PixelRect rect, Image& sum, int threads = 0,
+                RenderStats* stats = nullptr) const;
+
+ private:
+  const Volume& volume_;
+  BrickGrid grid_;
+  TransferTable tf_, tf_step_;
+  std::vector<std::uint8_t> occupied_;
+};
+
+// One whole picture: the mean of params' progressive frames (one frame without jitter).
+// `tf` is the baked table (uncorrected). threads <= 0 uses every hardware thread.
+// `grid`: the volume's brick grid for empty-space skipping (built here when null and
+// params.mode.w asks for skipping).
 Image renderCpu(const Volume& volume, const RenderParams& params, const TransferTable& tf, int threads = 0,
                 RenderStats* stats = nullptr, const BrickGrid* grid = nullptr);
 
