@@ -71,15 +71,20 @@ TEST(EmptySpace, SkippingDoesNotChangeThePicture) {
     s.shading.enabled = c.shading;
     s.tf.opacity_points = {{0.0, 0.0}, {30.0, 0.0}, {100.0, 0.4}};
     if (c.clip) s.clip.planes = {{0.2, 1.0, 0.1, -0.55}};
+    Volume volume = v;
     if (c.mode == RenderMode::minip) {  // the minimum is mostly 0 here: show 0 as white
+      // and put the volume's minimum in one corner, so that rays do not stop at their
+      // first 0 (MinIP ends there: no sample is lower) and the leaps are what is tested.
+      volume.voxels<float>()[0] = -1.0f;
+      computeRange(volume);
       s.tf.color_points = {{0.0, 1, 1, 1}, {100.0, 0, 0, 0}};
       s.tf.opacity_points = {{0.0, 1.0}, {100.0, 1.0}};
     }
     s.image.width = 72;
     s.image.height = 54;
     RenderStats all, skipped;
-    auto a = toRgba8(renderWithSkipping(v, s, false, &all));
-    auto b = toRgba8(renderWithSkipping(v, s, true, &skipped));
+    auto a = toRgba8(renderWithSkipping(volume, s, false, &all));
+    auto b = toRgba8(renderWithSkipping(volume, s, true, &skipped));
     EXPECT_GT(psnr(a, b), 60.0) << renderModeName(c.mode);
     std::printf("  skipping %-10s %s: %.1f dB, samples %llu -> %llu\n", renderModeName(c.mode), c.clip ? "clip" : "    ",
                 psnr(a, b), (unsigned long long)all.samples, (unsigned long long)skipped.samples);

@@ -1,6 +1,7 @@
 // The vectorised sampler must give the scalar sampler's values at the same positions.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <limits>
 #include <random>
 
@@ -58,10 +59,20 @@ void compareAlongRandomRays(std::array<std::int64_t, 3> dims) {
     // The reduction kernel (MIP, MinIP, average) over the same run.
     float run_lo = std::numeric_limits<float>::infinity(), run_hi = -run_lo;
     double run_sum = 0.0;
-    reduceRun(sv, o, d, t0, j, step, first, count, &run_lo, &run_hi, &run_sum);
+    const float inf = std::numeric_limits<float>::infinity();
+    EXPECT_EQ(reduceRun(sv, o, d, t0, j, step, first, count, -inf, inf, &run_lo, &run_hi, &run_sum), count);
     ASSERT_EQ(run_lo, lo) << scalarTypeName(v.type) << " ray " << ray;
     ASSERT_EQ(run_hi, hi) << scalarTypeName(v.type) << " ray " << ray;
     ASSERT_NEAR(run_sum, sum, 1e-5 * count * std::max(std::abs(lo), std::abs(hi)) + 1e-6);
+    // Stopping at a maximum (MIP at the volume's maximum): up to and including the first
+    // sample at or above it.
+    const float stop = out[count / 2];
+    int expected_folded = 1 + int(std::find_if(out, out + count, [&](float x) { return x >= stop; }) - out);
+    float stop_lo = inf, stop_hi = -inf;
+    double stop_sum = 0.0;
+    ASSERT_EQ(reduceRun(sv, o, d, t0, j, step, first, count, -inf, stop, &stop_lo, &stop_hi, &stop_sum),
+              expected_folded);
+    ASSERT_EQ(stop_hi, *std::max_element(out, out + expected_folded));
   }
 }
 

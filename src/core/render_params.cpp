@@ -80,6 +80,7 @@ RenderParams makeRenderParams(const Scene& scene, const Volume& volume) {
                       scene.render.interpolation == Interpolation::nearest ? kInterpNearest : kInterpLinear,
                       int(scene.clip.planes.size()), 1);
   p.image = glm::ivec4(scene.image.width, scene.image.height, scene.render.frames, 0);
+  p.dataRange = glm::vec4(float(volume.range[0]), float(volume.range[1]), 0.0f, 0.0f);
 
   // Clip planes to index space. A plane n·q + d over q = M·i + m (M linear, m offset)
   // becomes (Mᵀn)·i + (n·m + d).

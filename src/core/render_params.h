@@ -33,6 +33,7 @@ struct alignas(16) RenderParams {
   glm::vec4 lightPosition;     // xyz world (used when not a headlight)
   glm::ivec4 mode;             // x: render mode  y: interpolation  z: clip plane count  w: empty-space skipping (0/1)
   glm::ivec4 image;            // x: width  y: height  z: frames in total
+  glm::vec4 dataRange;         // x: min  y: max voxel value: MIP stops at the max, MinIP at the min
   glm::vec4 clipPlanes[kMaxClipPlanes];  // index space: kept where dot(plane, (i,j,k,1)) < 0
 };
 

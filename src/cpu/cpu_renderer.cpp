@@ -344,6 +344,8 @@ class Marcher {
     const bool mip = p_.mode.x == kModeMip, minip = p_.mode.x == kModeMinip;
     const bool leap = skipping_ && (mip || minip);
     float brick_end = leap ? -1.0f : std::numeric_limits<float>::infinity();
+    const float infinity = std::numeric_limits<float>::infinity();
+    const float stop_hi = mip ? p_.dataRange.y : infinity, stop_lo = minip ? p_.dataRange.x : -infinity;
     std::uint64_t taken = 0;
     for (int k = 0; k < n;) {
       float t = ray.t0 + (float(k) + j) * step_;
@@ -361,17 +363,20 @@ class Marcher {
         int end = runEnd(ray, k, n, kSimdRunMax, brick_end, j);
         const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
         const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
-        reduceRun(simd_volume_, o, d, ray.t0, j, step_, k, end - k, &lo, &hi, &sum);
-        taken += std::uint64_t(end - k);
+        int folded = reduceRun(simd_volume_, o, d, ray.t0, j, step_, k, end - k, stop_lo, stop_hi, &lo, &hi, &sum);
+        taken += std::uint64_t(folded);
         k = end;
-        continue;
+      } else {
+        ++taken;
+        float v = value(pos);
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+        sum += v;
+        ++k;
       }
-      ++taken;
-      float v = value(pos);
-      lo = std::min(lo, v);
-      hi = std::max(hi, v);
-      sum += v;
-      ++k;
+      // No sample exceeds the volume's maximum (or falls below its minimum): once there,
+      // the rest of the ray cannot change the result.
+      if (hi >= stop_hi || lo <= stop_lo) break;
     }
     samples += taken;
     float v = p_.mode.x == kModeMip ? hi : p_.mode.x == kModeMinip ? lo : float(sum / n);

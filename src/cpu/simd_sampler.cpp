@@ -222,24 +222,33 @@ void SampleRun(const SimdVolume& v, const float* origin, const float* direction,
   for (int i = 0; i < count; ++i) out[i] = buffer[i];
 }
 
-void ReduceRun(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
-               int first, int count, float* lo, float* hi, double* sum) {
+int ReduceRun(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
+              int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum) {
   const hn::ScalableTag<float> df;
   const int lanes = int(hn::Lanes(df));
   const Lattice<decltype(df)> lattice(v);
   const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
+  const auto stop_low = hn::Set(df, stop_lo), stop_high = hn::Set(df, stop_hi);
   auto low = hn::Set(df, *lo), high = hn::Set(df, *hi), total = hn::Zero(df);
+  int folded = count;
   for (int i = 0; i < count; i += lanes) {
     auto t = ray.T(df, first + i);
     auto value = lattice.Trilinear(ray.X(t), ray.Y(t), ray.Z(t));
     auto valid = hn::FirstN(df, size_t(count - i));
+    auto stop = hn::And(valid, hn::Or(hn::Ge(value, stop_high), hn::Le(value, stop_low)));
+    if (!hn::AllFalse(df, stop)) {  // fold up to and including the first stopping sample
+      folded = i + int(hn::FindFirstTrue(df, stop)) + 1;
+      valid = hn::FirstN(df, size_t(folded - i));
+    }
     low = hn::IfThenElse(valid, hn::Min(low, value), low);
     high = hn::IfThenElse(valid, hn::Max(high, value), high);
     total = hn::Add(total, hn::IfThenElseZero(valid, value));
+    if (folded < count || i + lanes >= count) break;
   }
   *lo = hn::GetLane(hn::MinOfLanes(df, low));
   *hi = hn::GetLane(hn::MaxOfLanes(df, high));
   *sum += double(hn::GetLane(hn::SumOfLanes(df, total)));
+  return folded;
 }
 
 // x^e for x >= 0, as std::pow: 0^0 = 1, 0^e = 0.
@@ -381,9 +390,10 @@ void sampleRun(const SimdVolume& volume, const float origin[3], const float dire
   HWY_DYNAMIC_DISPATCH(SampleRun)(volume, origin, direction, t0, j, step, first, count, out);
 }
 
-void reduceRun(const SimdVolume& volume, const float origin[3], const float direction[3], float t0, float j,
-               float step, int first, int count, float* lo, float* hi, double* sum) {
-  HWY_DYNAMIC_DISPATCH(ReduceRun)(volume, origin, direction, t0, j, step, first, count, lo, hi, sum);
+int reduceRun(const SimdVolume& volume, const float origin[3], const float direction[3], float t0, float j,
+              float step, int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum) {
+  return HWY_DYNAMIC_DISPATCH(ReduceRun)(volume, origin, direction, t0, j, step, first, count, stop_lo, stop_hi, lo,
+                                         hi, sum);
 }
 
 void compositeRun(const SimdVolume& volume, const SimdComposite& terms, const float origin[3],

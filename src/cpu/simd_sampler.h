@@ -32,9 +32,11 @@ void sampleRun(const SimdVolume& volume, const float origin[3], const float dire
                float step, int first, int count, float* out);
 
 // The minimum, maximum and sum of samples [first, first + count) of the ray (as in
-// sampleRun), folded into *lo, *hi and *sum: MIP, MinIP and average in one pass.
-void reduceRun(const SimdVolume& volume, const float origin[3], const float direction[3], float t0, float j,
-               float step, int first, int count, float* lo, float* hi, double* sum);
+// sampleRun), folded into *lo, *hi and *sum: MIP, MinIP and average in one pass. Stops
+// after the first sample at or above stop_hi or at or below stop_lo; returns the number
+// of samples folded.
+int reduceRun(const SimdVolume& volume, const float origin[3], const float direction[3], float t0, float j,
+              float step, int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum);
 
 // What the vectorised composite kernel needs besides the volume: the TF table (as baked,
 // with the step's opacity correction applied) and the Blinn-Phong terms of DESIGN.md §5.

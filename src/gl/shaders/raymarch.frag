@@ -35,6 +35,7 @@ layout(std140, binding = 0) uniform RenderParamsBlock {
   vec4 lightPosition;
   ivec4 mode;
   ivec4 image;
+  vec4 dataRange;
   vec4 clipPlanes[64];
 } P;
 
@@ -281,6 +282,9 @@ vec4 reduce(float j) {
     lo = min(lo, v);
     hi = max(hi, v);
     sum += v;
+    // No sample exceeds the volume's maximum (or falls below its minimum): once there,
+    // the rest of the ray cannot change the result.
+    if (mip ? hi >= P.dataRange.y : minip && lo <= P.dataRange.x) break;
   }
   float v = P.mode.x == kModeMip ? hi : P.mode.x == kModeMinip ? lo : sum / float(n);
   vec4 c = lookup(u_tf, v);
