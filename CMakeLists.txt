@@ -94,7 +94,7 @@ pkg_check_modules(GLFW REQUIRED IMPORTED_TARGET glfw3)
 pkg_check_modules(IMGUI REQUIRED IMPORTED_TARGET imgui)
 file(GLOB VOXRAY_VIEWER_SOURCES CONFIGURE_DEPENDS src/viewer/*.cpp)
 add_library(voxray_viewer STATIC ${VOXRAY_VIEWER_SOURCES})
-target_link_libraries(voxray_viewer PUBLIC voxray_gl voxray_io voxray_core PRIVATE PkgConfig::GLFW PkgConfig::IMGUI PkgConfig::EPOXY)
+target_link_libraries(voxray_viewer PUBLIC voxray_gl voxray_cpu voxray_io voxray_core PRIVATE TBB::tbb PkgConfig::GLFW PkgConfig::IMGUI PkgConfig::EPOXY)
 
 # cli: the voxray executable.
 add_executable(voxray src/cli/main.cpp)

@@ -1,5 +1,5 @@
 // The viewer's scripted mode (`voxray view INPUT --screenshot OUT --quit-after-frames N`)
-// run as a process under Xvfb, against the headless `voxray render --renderer gl`.
+// run as a process under Xvfb, against the headless `voxray render` (GL and CPU).
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -96,18 +96,29 @@ class Viewer : public ::testing::Test {
 #define REQUIRE_XVFB() \
   if (!onPath("xvfb-run")) GTEST_SKIP() << "xvfb-run is not on PATH: the viewer needs an X display to run"
 
-TEST_F(Viewer, ScreenshotMatchesHeadlessGlRender) {
+// With either renderer the viewer's scripted screenshot is the headless render of the same
+// renderer: the same frames summed in the same order (bit for bit on the CPU).
+TEST_F(Viewer, ScreenshotMatchesTheHeadlessRenderOfEachRenderer) {
   REQUIRE_XVFB();
-  fs::path scene = smallScene(), a = dir_ / "A.png", b = dir_ / "B.png";
-  ProcessResult view = run(xvfb() + exe() + " view " + quoted(scene) + " --screenshot " + quoted(a) + " --quit-after-frames 4",
-                 dir_ / "view.err");
-  ASSERT_EQ(view.exit_code, 0) << joined(view.stderr_lines);
-  ProcessResult render = run(exe() + " render " + quoted(scene) + " -o " + quoted(b) + " --renderer gl", dir_ / "render.err");
-  ASSERT_EQ(render.exit_code, 0) << joined(render.stderr_lines);
-  Rgba8Image image = readPng(a);
-  EXPECT_EQ(image.width, 160);
-  EXPECT_EQ(image.height, 120);
-  expectSimilar(a, b);
+  fs::path scene = smallScene();
+  for (std::string renderer : {"gl", "cpu"}) {
+    SCOPED_TRACE(renderer);
+    fs::path a = dir_ / ("view-" + renderer + ".png"), b = dir_ / ("render-" + renderer + ".png");
+    ProcessResult view = run(xvfb() + exe() + " view " + quoted(scene) + " --renderer " + renderer + " --screenshot " +
+                                 quoted(a) + " --quit-after-frames 4",
+                             dir_ / "view.err");
+    ASSERT_EQ(view.exit_code, 0) << joined(view.stderr_lines);
+    ProcessResult render =
+        run(exe() + " render " + quoted(scene) + " -o " + quoted(b) + " --renderer " + renderer, dir_ / "render.err");
+    ASSERT_EQ(render.exit_code, 0) << joined(render.stderr_lines);
+    Rgba8Image image = readPng(a);
+    EXPECT_EQ(image.width, 160);
+    EXPECT_EQ(image.height, 120);
+    expectSimilar(a, b);
+    if (renderer == "cpu") {
+      EXPECT_EQ(image.rgba, readPng(b).rgba) << "the CPU path should be exact";
+    }
+  }
 }
 
 TEST_F(Viewer, SavedSceneRendersTheSameThroughTheCli) {

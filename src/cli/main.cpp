@@ -140,6 +140,9 @@ int main(int argc, char** argv) {
   view->add_option("--screenshot", viewer_options.screenshot, "save the rendered image to this PNG, then quit");
   view->add_option("--quit-after-frames", viewer_options.quit_after_frames, "frames to render before the screenshot")
       ->check(CLI::Range(1, 100000));
+  view->add_option("--renderer", viewer_options.renderer,
+                   "auto (the CPU on a software OpenGL such as llvmpipe, else the GPU), gl or cpu")
+      ->check(CLI::IsMember({"auto", "gl", "cpu"}));
 
   try {
     app.parse(argc, argv);

@@ -80,6 +80,11 @@ void renderingSection(Scene& s, const Session& session, UiState& ui) {
   ui::sliderDouble("early exit", s.render.early_exit, 0.0, 1.0);
   if (ImGui::InputInt("progressive frames", &s.render.frames)) s.render.frames = std::clamp(s.render.frames, 1, 4096);
   ui::colorEdit4("background", s.image.background);
+  static const char* kRenderers[] = {"auto", "OpenGL", "CPU"};  // RendererChoice order
+  ImGui::SetNextItemWidth(110);
+  ImGui::Combo("renderer", &ui.renderer, kRenderers, 3);
+  ImGui::SameLine();
+  ImGui::TextDisabled("%s", ui.renderer_description.c_str());
   ImGui::TextDisabled("While moving:");
   ImGui::SetNextItemWidth(110);
   ImGui::Combo("resolution", &ui.interactive_scale, kScales, 5);

@@ -27,6 +27,8 @@ struct UiState {
   TfEditorState tf;
   int interactive_scale = 0;  // 0: adapt to the frame time; else 1, 2, 4 or 8
   bool coarse_step = true;    // twice the step while interacting
+  int renderer = 0, renderer_in_use = 0;  // RendererChoice: chosen in the panel, and running
+  std::string renderer_description;       // what renders, e.g. "CPU: 2 threads, AVX3"
   std::string error, message; // last failure (red) and last success line
   bool error_popup = false;   // open the error popup on the next frame
   // Requests from panels and shortcuts; the main loop carries them out and clears them.

@@ -29,6 +29,7 @@
 #include "viewer/camera_control.h"
 #include "viewer/display.h"
 #include "viewer/panels.h"
+#include "viewer/render_backend.h"
 #include "viewer/session.h"
 
 namespace voxray {
@@ -89,7 +90,7 @@ struct ImGuiContextGuard {
 // the tiles that the first frame has not reached yet.
 class Refiner {
  public:
-  void step(GlRenderer& gl, DisplayPass& display, const Session& session, const UiState& ui, bool moving,
+  void step(RenderBackend& r, DisplayPass& display, const Session& session, const UiState& ui, bool moving,
             bool scripted) {
     if (!session.hasVolume()) return;
     const Scene& s = session.scene();
@@ -97,15 +98,15 @@ class Refiner {
     if (session.revision() != revision_) {
       revision_ = session.revision();
       if (!scripted) {
-        renderPreview(gl, session, ui);
+        renderPreview(r, session, ui);
         return;
       }
-      startFull(gl, session, false);
+      startFull(r, session, false);
     } else if (mode_ == Mode::preview && !moving) {
-      display.keepPreview(gl.accumulationTexture(), stats.width, stats.height);
-      startFull(gl, session, true);
+      display.keepPreview(r.sumTexture(), stats.width, stats.height);
+      startFull(r, session, true);
     }
-    if (mode_ == Mode::full && passes_ < stats.target) renderTiles(gl, session, scripted);
+    if (mode_ == Mode::full && passes_ < stats.target) renderTiles(r, session, scripted);
     stats.frames = passes_;
   }
   bool done(const Session& session) const {
@@ -113,9 +114,14 @@ class Refiner {
   }
   // Complete frames in the accumulation target (what a screenshot divides by).
   int frames() const { return passes_; }
-  DisplaySource source(const GlRenderer& gl, const DisplayPass& display) const {
+  // Starts over from a preview on the next step (e.g. after the renderer changed).
+  void restart() {
+    revision_ = ~std::uint64_t(0);
+    mode_ = Mode::none;
+  }
+  DisplaySource source(const RenderBackend& r, const DisplayPass& display) const {
     DisplaySource src;
-    src.sum = gl.accumulationTexture();
+    src.sum = r.sumTexture();
     if (mode_ == Mode::preview) {
       src.frames = 1;
       return src;
@@ -134,18 +140,18 @@ class Refiner {
  private:
   enum class Mode { none, preview, full };
   static constexpr int kTile = 64;
-  static constexpr double kBudgetMs = 30.0;  // GPU time per displayed frame while refining
+  static constexpr double kBudgetMs = 30.0;  // render time per displayed frame while refining
 
-  double timedMs(const std::function<void()>& f) {
+  double timedMs(RenderBackend& r, const std::function<void()>& f) {
     double t0 = now();
     f();
-    glFinish();  // so the time is the GPU's, not the time to queue the commands
+    r.finish();  // so the time is the GPU's, not the time to queue the commands
     return (now() - t0) * 1e3;
   }
-  void startFull(GlRenderer& gl, const Session& session, bool has_preview) {
+  void startFull(RenderBackend& r, const Session& session, bool has_preview) {
     const RenderParams& p = session.params();
-    gl.setTransferFunction(session.table(), p);  // the full step's opacity correction
-    gl.clearAccumulation(p.image.x, p.image.y);
+    r.setTransferFunction(session, p);  // the full step's opacity correction
+    r.clear(p.image.x, p.image.y);
     mode_ = Mode::full;
     has_preview_ = has_preview;
     passes_ = tiles_done_ = 0;
@@ -157,25 +163,29 @@ class Refiner {
     stats.height = p.image.y;
     stats.scale = 1;
   }
-  void renderTiles(GlRenderer& gl, const Session& session, bool scripted) {
+  void renderTiles(RenderBackend& r, const Session& session, bool scripted) {
     const RenderParams& p = session.params();
     const int total = tiles_x_ * tiles_y_;
     const int budget = scripted ? total : tiles_per_redraw_;
     int rendered = 0;
-    double ms = timedMs([&] {
-      if (tiles_done_ == 0 && budget >= total) {  // the whole frame at once: no scissor
-        gl.addFrame(p, passes_);
+    double ms = timedMs(r, [&] {
+      if (tiles_done_ == 0 && budget >= total) {  // the whole frame at once
+        r.addFrame(session, p, passes_, nullptr);
         rendered = total;
         ++passes_;
         return;
       }
-      glEnable(GL_SCISSOR_TEST);
+      // Tiles differ a lot in cost (empty background against dense tissue), so the
+      // estimate from the last batch can be far off: stop once the budget is spent
+      // (finishing each tile, so that the clock sees the work).
+      const double start = now();
       for (; rendered < budget && tiles_done_ < total; ++rendered, ++tiles_done_) {
+        if (rendered > 0 && !scripted && (now() - start) * 1e3 >= kBudgetMs) break;
         int row_from_top = tiles_done_ / tiles_x_, column = tiles_done_ % tiles_x_;
-        glScissor(column * kTile, (tiles_y_ - 1 - row_from_top) * kTile, kTile, kTile);  // GL rows go up
-        gl.addFrame(p, passes_);
+        GlTile tile{column * kTile, (tiles_y_ - 1 - row_from_top) * kTile, kTile, kTile};  // GL rows go up
+        r.addFrame(session, p, passes_, &tile);
+        r.finish();
       }
-      glDisable(GL_SCISSOR_TEST);
       if (tiles_done_ == total) {
         tiles_done_ = 0;
         ++passes_;
@@ -187,7 +197,7 @@ class Refiner {
     stats.progress = double(tiles_done_) / total;
     tiles_per_redraw_ = std::clamp(int(kBudgetMs / std::max(per_tile, 1e-6)), 1, total);
   }
-  void renderPreview(GlRenderer& gl, const Session& session, const UiState& ui) {
+  void renderPreview(RenderBackend& backend, const Session& session, const UiState& ui) {
     static const int kFixed[] = {0, 1, 2, 4, 8};
     int scale = ui.interactive_scale > 0 ? kFixed[ui.interactive_scale] : auto_scale_;
     Scene r = session.scene();
@@ -195,9 +205,9 @@ class Refiner {
     r.image.height = std::max(1, r.image.height / scale);
     if (ui.coarse_step) r.render.step = std::min(100.0, r.render.step * 2.0);
     RenderParams p = makeRenderParams(r, session.volume());  // the scene already validated
-    gl.setTransferFunction(session.table(), p);
-    gl.clearAccumulation(p.image.x, p.image.y);
-    double ms = timedMs([&] { gl.addFrame(p, 0); });
+    backend.setTransferFunction(session, p);
+    backend.clear(p.image.x, p.image.y);
+    double ms = timedMs(backend, [&] { backend.addFrame(session, p, 0, nullptr); });
     ms_per_pixel_ = ms / (double(p.image.x) * p.image.y);
     // Adaptive: aim for 10..40 ms per preview frame.
     if (ui.interactive_scale == 0) {
@@ -290,10 +300,19 @@ int runViewer(const ViewerOptions& options) {
   imgui.gl = ImGui_ImplOpenGL3_Init("#version 450 core");
   if (!imgui.glfw || !imgui.gl) throw Error("cannot start Dear ImGui on this OpenGL context");
 
-  auto renderer = std::make_unique<GlRenderer>();  // throws unless the context is 4.5 core
+  // The renderer: GL on a hardware GPU, the CPU on a software GL (render_backend.h).
+  auto makeBackend = [&](RendererChoice choice) {
+    bool cpu = choice == RendererChoice::cpu || (choice == RendererChoice::automatic && isSoftwareGl());
+    if (cpu) return makeCpuBackend();
+    return makeGlBackend(std::make_unique<GlRenderer>());  // throws unless the context is 4.5 core
+  };
+  const RendererChoice choice = parseRendererChoice(options.renderer);
+  std::unique_ptr<RenderBackend> renderer = makeBackend(choice);
   DisplayPass display;
   Session session;
   UiState ui;
+  ui.renderer = ui.renderer_in_use = int(choice);
+  ui.renderer_description = renderer->description();
   RecentFiles recent;
   Refiner refiner;
   Navigator navigator;
@@ -392,6 +411,19 @@ int runViewer(const ViewerOptions& options) {
       if (session.hasVolume()) pending_screenshot = ui.screenshot_path;  // written once refined
     }
 
+    if (ui.renderer != ui.renderer_in_use) {  // chosen in the Rendering panel
+      try {
+        std::unique_ptr<RenderBackend> next = makeBackend(RendererChoice(ui.renderer));
+        if (session.hasVolume()) next->setVolume(session.volume());  // throws when it does not fit
+        renderer = std::move(next);
+        ui.renderer_in_use = ui.renderer;
+        ui.renderer_description = renderer->description();
+        refiner.restart();
+      } catch (const std::exception& e) {
+        ui.renderer = ui.renderer_in_use;  // keep the one that works
+        ui.fail(e.what(), true);
+      }
+    }
     try {
       refiner.step(*renderer, display, session, ui, now() - last_edit < kSettleSeconds, scripted);
     } catch (const std::exception& e) {
@@ -421,7 +453,7 @@ int runViewer(const ViewerOptions& options) {
       if (!pending_screenshot.empty()) {
         try {
           const RenderParams& p = session.params();
-          Image image = readAccumulation(renderer->accumulationTexture(), p.image.x, p.image.y, refiner.frames());
+          Image image = readAccumulation(renderer->sumTexture(), p.image.x, p.image.y, refiner.frames());
           writePngAtomic(pending_screenshot, image.width, image.height, toRgba8(image));
           ui.error.clear();
           ui.message = "saved screenshot " + pending_screenshot;
