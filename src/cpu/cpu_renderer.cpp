@@ -178,7 +178,46 @@ class Marcher {
       brick_end = visit.t_exit;
       return -1;
     }
-    return firstSampleAfter(ray, visit.t_exit, k, j);
+    return firstSampleAfter(ray, nextOccupiedEntry(ray, pos), k, j);
+  }
+  // From an empty brick (the one holding `pos`), walks the bricks the ray passes through
+  // (3D DDA: one compare and add per brick, no division) to the first occupied one and
+  // returns the t where the ray enters it (infinity when none is left before t1). Where
+  // the samples resume, their own bricks decide again, so the samples taken are those of
+  // occupied bricks, as checking brick by brick at each sample would give; a sample right
+  // on a boundary that falls either way lies within the empty brick's one-voxel apron,
+  // where the TF is transparent.
+  float nextOccupiedEntry(const IndexRay& ray, glm::vec3 pos) const {
+    const float infinity = std::numeric_limits<float>::infinity();
+    glm::vec3 c = sampler_.clampToCentres(pos);
+    glm::ivec3 b(int(c.x) >> kBrickShift, int(c.y) >> kBrickShift, int(c.z) >> kBrickShift);
+    glm::vec3 t_next, t_delta;
+    glm::ivec3 step;
+    for (int a = 0; a < 3; ++a) {
+      float d = ray.direction[a];
+      step[a] = d > 0.0f ? 1 : -1;
+      if (d == 0.0f) {
+        t_next[a] = t_delta[a] = infinity;
+        continue;
+      }
+      float boundary = float((d > 0.0f ? b[a] + 1 : b[a]) << kBrickShift);
+      t_next[a] = (boundary - ray.origin[a]) * ray.inverse_direction[a];
+      t_delta[a] = float(kBrickSize) * std::abs(ray.inverse_direction[a]);
+    }
+    for (;;) {
+      int a = t_next.x <= t_next.y ? (t_next.x <= t_next.z ? 0 : 2) : (t_next.y <= t_next.z ? 1 : 2);
+      float t_entry = t_next[a];
+      if (!(t_entry < ray.t1)) return infinity;
+      t_next[a] += t_delta[a];
+      int moved = b[a] + step[a];
+      // The half-voxel shell outside the voxel centres belongs to the edge bricks.
+      if (moved < 0 || moved >= grid_.bricks[a]) {
+        t_next[a] = infinity;
+        continue;
+      }
+      b[a] = moved;
+      if (occupied_[grid_.index(b)]) return t_entry;
+    }
   }
 
   // Calls visit(k, t, pos, brick_end) for every sample of the ray's lattice
