@@ -178,16 +178,18 @@ class Marcher {
       brick_end = visit.t_exit;
       return -1;
     }
-    return firstSampleAfter(ray, nextOccupiedEntry(ray, pos), k, j);
+    return firstSampleAfter(ray, nextBrickEntry(ray, pos, [&](std::size_t b) { return occupied_[b] != 0; }), k, j);
   }
-  // From an empty brick (the one holding `pos`), walks the bricks the ray passes through
-  // (3D DDA: one compare and add per brick, no division) to the first occupied one and
-  // returns the t where the ray enters it (infinity when none is left before t1). Where
-  // the samples resume, their own bricks decide again, so the samples taken are those of
-  // occupied bricks, as checking brick by brick at each sample would give; a sample right
-  // on a boundary that falls either way lies within the empty brick's one-voxel apron,
-  // where the TF is transparent.
-  float nextOccupiedEntry(const IndexRay& ray, glm::vec3 pos) const {
+  // From a brick to skip (the one holding `pos`), walks the bricks the ray passes through
+  // (3D DDA: one compare and add per brick, no division) to the first one for which
+  // stop(brick index) holds (occupied; for MIP, able to raise the maximum) and returns
+  // the t where the ray enters it (infinity when none is left before t1). Where the
+  // samples resume, their own bricks decide again, so the samples taken are those that
+  // checking brick by brick at each sample would take; a sample right on a boundary that
+  // falls either way lies within the skipped brick's one-voxel apron (so it is
+  // transparent there, or cannot change the maximum).
+  template <typename Stop>
+  float nextBrickEntry(const IndexRay& ray, glm::vec3 pos, Stop&& stop) const {
     const float infinity = std::numeric_limits<float>::infinity();
     glm::vec3 c = sampler_.clampToCentres(pos);
     glm::ivec3 b(int(c.x) >> kBrickShift, int(c.y) >> kBrickShift, int(c.z) >> kBrickShift);
@@ -216,7 +218,7 @@ class Marcher {
         continue;
       }
       b[a] = moved;
-      if (occupied_[grid_.index(b)]) return t_entry;
+      if (stop(grid_.index(b))) return t_entry;
     }
   }
 
@@ -393,7 +395,11 @@ class Marcher {
         BrickVisit visit = visitBrick(ray, pos);
         glm::vec2 range = grid_.range[visit.index];
         if (mip ? range.y <= hi : range.x >= lo) {
-          k = firstSampleAfter(ray, visit.t_exit, k, j);
+          float entry = nextBrickEntry(ray, pos, [&](std::size_t b) {
+            glm::vec2 r = grid_.range[b];
+            return mip ? r.y > hi : r.x < lo;
+          });
+          k = firstSampleAfter(ray, entry, k, j);
           continue;
         }
         brick_end = visit.t_exit;
