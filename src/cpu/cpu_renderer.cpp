@@ -332,23 +332,21 @@ class Marcher {
       return alpha < early_exit;
     };
     if (simd_) {
-      // Colour and alpha of a run of samples from the vectorised kernel; early exit
-      // wastes at most the rest of one run.
+      // The vectorised kernel composites whole runs (colour, TF, shading and blending).
       SimdComposite terms = simd_terms_;
       for (int a = 0; a < 3; ++a) terms.world_origin[a] = ray.world_origin[a], terms.world_direction[a] = ray.world_direction[a];
       const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
       const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
-      alignas(64) float run[4 * kSimdRunMax];
+      float transmittance = 1.0f, rgb[3] = {0.0f, 0.0f, 0.0f};
+      const float stop = 1.0f - early_exit;
       samples += forEachKeptRun(ray, j, n, kCompositeRun, [&](int k, int& end) {
-        compositeRun(simd_volume_, terms, o, d, ray.t0, j, step_, k, end - k, run);
-        // Branch-free: a transparent sample adds nothing (its colour is finite).
-        for (int i = 0; i < end - k; ++i)
-          if (!blend(glm::vec3(run[i], run[kSimdRunMax + i], run[2 * kSimdRunMax + i]), run[3 * kSimdRunMax + i])) {
-            end = k + i + 1;
-            return false;
-          }
-        return true;
+        int used = compositeRun(simd_volume_, terms, o, d, ray.t0, j, step_, k, end - k, stop, rgb, &transmittance);
+        if (used == end - k && transmittance > stop) return true;
+        end = k + used;
+        return false;
       });
+      color = glm::vec3(rgb[0], rgb[1], rgb[2]);
+      alpha = 1.0f - transmittance;
       return glm::vec4(color, alpha);
     }
     samples += forEachKeptSample(ray, j, n, [&](int, float t, glm::vec3 pos, float) {

@@ -260,8 +260,19 @@ HWY_INLINE V Power(DF df, V x, float e) {
   return hn::IfThenElse(positive, p, hn::Set(df, e == 0.0f ? 1.0f : 0.0f));
 }
 
-void CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origin, const float* direction,
-                  float t0, float j, float step, int first, int count, float* HWY_RESTRICT rgba) {
+// Lanes moved up by `shift` (lane i takes lane i - shift), 1 in the lanes that empties.
+template <class DF, class V>
+HWY_INLINE V ShiftUpFillOne(DF df, V v, int shift) {
+  const hn::RebindToSigned<DF> di;
+  auto lane = hn::Iota(di, 0);
+  auto from = hn::Max(hn::Sub(lane, hn::Set(di, shift)), hn::Zero(di));
+  auto moved = hn::TableLookupLanes(v, hn::IndicesFromVec(df, from));
+  return hn::IfThenElse(hn::RebindMask(df, hn::Lt(lane, hn::Set(di, shift))), hn::Set(df, 1.0f), moved);
+}
+
+int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origin, const float* direction,
+                 float t0, float j, float step, int first, int count, float stop_transmittance,
+                 float* HWY_RESTRICT color, float* HWY_RESTRICT transmittance) {
   const hn::ScalableTag<float> df;
   const hn::RebindToSigned<decltype(df)> di;
   using VF = hn::Vec<decltype(df)>;
@@ -281,6 +292,8 @@ void CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* orig
   const VF light[3] = {hn::Set(df, s.light_color[0]), hn::Set(df, s.light_color[1]), hn::Set(df, s.light_color[2])};
   const auto ambient = hn::Set(df, s.ambient), diffuse_k = hn::Set(df, s.diffuse), specular_k = hn::Set(df, s.specular);
   const auto h = hn::Set(df, s.gradient_h);
+  float T = *transmittance;
+  constexpr int kMaxLanes = HWY_MAX_BYTES / sizeof(float);
 
   for (int i = 0; i < count; i += lanes) {
     auto t = ray.T(df, first + i);
@@ -301,8 +314,7 @@ void CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* orig
     // Alpha first: where every sample is transparent, the colour is not read (0 is stored).
     auto visible = hn::And(hn::FirstN(df, size_t(count - i)), hn::Gt(c[3], zero));
     if (hn::AllFalse(df, visible)) {
-      for (int ch = 0; ch < 4; ++ch) hn::Store(c[ch], df, rgba + ch * kSimdRunMax + i);
-      continue;
+      continue;  // transparent: nothing to blend, the transmittance stays
     }
     for (int ch = 0; ch < 3; ++ch) c[ch] = tf(ch);
 
@@ -343,8 +355,30 @@ void CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* orig
       for (int r = 0; r < 3; ++r)
         c[r] = hn::IfThenElse(shaded, hn::Mul(hn::MulAdd(c[r], lit, specular), light[r]), c[r]);
     }
-    for (int ch = 0; ch < 4; ++ch) hn::Store(c[ch], df, rgba + ch * kSimdRunMax + i);
+    // Front to back: T_i = T · prod_{k < i} (1 - alpha_k) by a log-step prefix product
+    // across the lanes; the ray stops after the first sample whose T_{i+1} reaches the
+    // early-exit transmittance.
+    auto valid = hn::FirstN(df, size_t(count - i));
+    auto through = hn::IfThenElse(valid, hn::Sub(one, c[3]), one);  // 1 - alpha per sample
+    for (int shift = 1; shift < lanes; shift *= 2) through = hn::Mul(through, ShiftUpFillOne(df, through, shift));
+    const auto before = hn::Set(df, T);
+    auto after = hn::Mul(before, through);                            // T after each sample
+    auto entering = hn::Mul(before, ShiftUpFillOne(df, through, 1));  // T before each sample
+    auto stops = hn::And(valid, hn::Le(after, hn::Set(df, stop_transmittance)));
+    int used = std::min(lanes, count - i);
+    if (!hn::AllFalse(df, stops)) used = int(hn::FindFirstTrue(df, stops)) + 1;
+    auto weight = hn::IfThenElseZero(hn::FirstN(df, size_t(used)), hn::Mul(entering, c[3]));
+    for (int ch = 0; ch < 3; ++ch) color[ch] += hn::GetLane(hn::SumOfLanes(df, hn::Mul(weight, c[ch])));
+    alignas(64) float lanes_after[kMaxLanes];
+    hn::Store(after, df, lanes_after);
+    T = lanes_after[used - 1];
+    if (used < std::min(lanes, count - i) || (!hn::AllFalse(df, stops))) {
+      *transmittance = T;
+      return i + used;
+    }
   }
+  *transmittance = T;
+  return count;
 }
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
@@ -396,9 +430,11 @@ int reduceRun(const SimdVolume& volume, const float origin[3], const float direc
                                          hi, sum);
 }
 
-void compositeRun(const SimdVolume& volume, const SimdComposite& terms, const float origin[3],
-                  const float direction[3], float t0, float j, float step, int first, int count, float* rgba) {
-  HWY_DYNAMIC_DISPATCH(CompositeRun)(volume, terms, origin, direction, t0, j, step, first, count, rgba);
+int compositeRun(const SimdVolume& volume, const SimdComposite& terms, const float origin[3], const float direction[3],
+                 float t0, float j, float step, int first, int count, float stop_transmittance, float color[3],
+                 float* transmittance) {
+  return HWY_DYNAMIC_DISPATCH(CompositeRun)(volume, terms, origin, direction, t0, j, step, first, count,
+                                            stop_transmittance, color, transmittance);
 }
 
 const char* simdTargetName() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }

@@ -53,14 +53,18 @@ struct SimdComposite {
   float world_origin[3] = {}, world_direction[3] = {};  // the ray, for the light vectors
 };
 
-// For samples [first, first + count) of the ray (as in sampleRun): the colour (shaded
-// where DESIGN.md §5 shades it, straight) and the alpha from the TF, written to
-// rgba[c * kSimdRunMax + i] for channel c. The gradient is the central difference
-// f(p + h e_a) - f(p - h e_a); for h = 1 away from the border it comes from the 12 voxel
-// rows around the cell (the same number: trilinear interpolation is linear and
-// shift-invariant), otherwise from six trilinear samples.
-void compositeRun(const SimdVolume& volume, const SimdComposite& terms, const float origin[3],
-                  const float direction[3], float t0, float j, float step, int first, int count, float* rgba);
+// Composites samples [first, first + count) of the ray (as in sampleRun) front to back
+// onto color (premultiplied RGB) and *transmittance (T = 1 - alpha): each sample adds
+// T · alpha · rgb and multiplies T by 1 - alpha, with the colour shaded where DESIGN.md §5
+// shades it and alpha from the TF (already corrected for the step). Stops after the first
+// sample that brings T to stop_transmittance (1 - early_exit) or below; returns the number
+// of samples used. The gradient is the central difference f(p + h e_a) - f(p - h e_a);
+// for h = 1 away from the border it comes from the 12 voxel rows around the cell (the same
+// number: trilinear interpolation is linear and shift-invariant), otherwise from six
+// trilinear samples.
+int compositeRun(const SimdVolume& volume, const SimdComposite& terms, const float origin[3], const float direction[3],
+                 float t0, float j, float step, int first, int count, float stop_transmittance, float color[3],
+                 float* transmittance);
 
 // The instruction set the dispatcher picked, for --stats and the benchmark.
 const char* simdTargetName();
