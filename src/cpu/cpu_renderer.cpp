@@ -170,16 +170,6 @@ class Marcher {
     float next = std::ceil((t_exit - ray.t0) / step_ - j);
     return next > float(k) ? int(std::min(next, 1e8f)) : k + 1;
   }
-  // For composite, accumulate and isosurface: -1 when sample k's brick is occupied (and
-  // `brick_end` becomes the t where the ray leaves it), else the sample to continue from.
-  [[gnu::always_inline]] int skipFrom(const IndexRay& ray, glm::vec3 pos, int k, float j, float& brick_end) const {
-    BrickVisit visit = visitBrick(ray, pos);
-    if (occupied_[visit.index]) {
-      brick_end = visit.t_exit;
-      return -1;
-    }
-    return firstSampleAfter(ray, nextBrickEntry(ray, pos, [&](std::size_t b) { return occupied_[b] != 0; }), k, j);
-  }
   // From a brick to skip (the one holding `pos`), walks the bricks the ray passes through
   // (3D DDA: one compare and add per brick, no division) to the first one for which
   // stop(brick index) holds (occupied; for MIP, able to raise the maximum) and returns
@@ -222,45 +212,27 @@ class Marcher {
     }
   }
 
-  // Calls visit(k, t, pos, brick_end) for every sample of the ray's lattice
-  // t0 + (k + j)·Δ < t1 that empty-space skipping keeps, in order, until visit returns
-  // false; brick_end is where the ray leaves the current brick (infinity when not
-  // skipping). Returns the number of samples visited.
-  template <typename Visit>
-  [[gnu::always_inline]] std::uint64_t forEachKeptSample(const IndexRay& ray, float j, int n, Visit&& visit) const {
-    float brick_end = skipping_ ? -1.0f : std::numeric_limits<float>::infinity();
-    std::uint64_t taken = 0;
-    for (int k = 0; k < n; ++k) {
-      float t = ray.t0 + (float(k) + j) * step_;
-      glm::vec3 pos = ray.origin + t * ray.direction;
-      if (t >= brick_end) {
-        if (int next = skipFrom(ray, pos, k, j, brick_end); next >= 0) {
-          k = next - 1;
-          continue;
-        }
-      }
-      ++taken;
-      if (!visit(k, t, pos, brick_end)) break;
-    }
-    return taken;
-  }
-
-  // The same lattice, in runs for the vectorised kernels: calls visit(k, end) for runs
-  // [k, end) of at most `longest` kept samples that never cross a brick exit, until visit
-  // returns false (having set `end` past the last sample it took). Returns the number of
-  // samples taken.
-  template <typename Visit>
-  [[gnu::always_inline]] std::uint64_t forEachKeptRun(const IndexRay& ray, float j, int n, int longest,
-                                                       Visit&& visit) const {
-    float brick_end = skipping_ ? -1.0f : std::numeric_limits<float>::infinity();
+  // Empty-space skipping over the ray's lattice t0 + (k + j)·Δ < t1, for every mode: calls
+  // visit(k, end) for runs [k, end) of at most `longest` samples, in order, until visit
+  // returns false (having set `end` past the last sample it took). With `skip`, the brick
+  // holding a run's first sample is checked once: where keep(brick index) fails, the DDA
+  // walks on to the next brick that keep accepts; a run never crosses the exit of the
+  // brick it started in. Returns the number of samples taken.
+  template <typename Keep, typename Visit>
+  [[gnu::always_inline]] std::uint64_t forEachKeptRun(const IndexRay& ray, float j, int n, int longest, bool skip,
+                                                       Keep&& keep, Visit&& visit) const {
+    float brick_end = skip ? -1.0f : std::numeric_limits<float>::infinity();
     std::uint64_t taken = 0;
     for (int k = 0; k < n;) {
       float t = ray.t0 + (float(k) + j) * step_;
       if (t >= brick_end) {
-        if (int next = skipFrom(ray, ray.origin + t * ray.direction, k, j, brick_end); next >= 0) {
-          k = next;
+        glm::vec3 pos = ray.origin + t * ray.direction;
+        BrickVisit brick = visitBrick(ray, pos);
+        if (!keep(brick.index)) {
+          k = firstSampleAfter(ray, nextBrickEntry(ray, pos, keep), k, j);
           continue;
         }
+        brick_end = brick.t_exit;
       }
       int end = runEnd(ray, k, n, longest, brick_end, j);
       bool go_on = visit(k, end);
@@ -269,6 +241,24 @@ class Marcher {
       k = end;
     }
     return taken;
+  }
+  // Composite, accumulate and isosurface keep the occupied bricks.
+  [[gnu::always_inline]] bool occupied(std::size_t brick) const { return occupied_[brick] != 0; }
+  // The same walk one sample at a time: visit(k, t, pos) for every kept sample until it
+  // returns false.
+  template <typename Visit>
+  [[gnu::always_inline]] std::uint64_t forEachKeptSample(const IndexRay& ray, float j, int n, Visit&& visit) const {
+    auto keep = [this](std::size_t b) { return occupied(b); };
+    return forEachKeptRun(ray, j, n, n, skipping_, keep, [&](int k, int& end) {
+      for (int i = k; i < end; ++i) {
+        float t = ray.t0 + (float(i) + j) * step_;
+        if (!visit(i, t, ray.origin + t * ray.direction)) {
+          end = i + 1;
+          return false;
+        }
+      }
+      return true;
+    });
   }
 
   // The end of a run of samples from k that the vectorised sampler takes in one call:
@@ -284,14 +274,6 @@ class Marcher {
     }
     return end;
   }
-  // Samples [first, first + count) of the ray, from `origin` (the ray's own, or shifted
-  // for gradient neighbours).
-  void sampleRunAt(glm::vec3 origin, const IndexRay& ray, float j, int first, int count, float* out) const {
-    const float o[3] = {origin.x, origin.y, origin.z};
-    const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
-    sampleRun(simd_volume_, o, d, ray.t0, j, step_, first, count, out);
-  }
-
   // Number of samples t0 + (k + j)·Δ below t1.
   int sampleCount(const IndexRay& ray, float j) const {
     float n = std::ceil((ray.t1 - ray.t0) / step_ - j);
@@ -339,7 +321,8 @@ class Marcher {
       const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
       float transmittance = 1.0f, rgb[3] = {0.0f, 0.0f, 0.0f};
       const float stop = 1.0f - early_exit;
-      samples += forEachKeptRun(ray, j, n, kCompositeRun, [&](int k, int& end) {
+      auto keep = [this](std::size_t b) { return occupied(b); };
+      samples += forEachKeptRun(ray, j, n, kCompositeRun, skipping_, keep, [&](int k, int& end) {
         int used = compositeRun(simd_volume_, terms, o, d, ray.t0, j, step_, k, end - k, stop, rgb, &transmittance);
         if (used == end - k && transmittance > stop) return true;
         end = k + used;
@@ -349,7 +332,7 @@ class Marcher {
       alpha = 1.0f - transmittance;
       return glm::vec4(color, alpha);
     }
-    samples += forEachKeptSample(ray, j, n, [&](int, float t, glm::vec3 pos, float) {
+    samples += forEachKeptSample(ray, j, n, [&](int, float t, glm::vec3 pos) {
       float v = value(pos);
       glm::vec4 c = tf_step_.lookup(v);
       if (c.a <= 0.0f) return true;
@@ -365,7 +348,7 @@ class Marcher {
     float acc = 0.0f;  // the lab's samples are grey (s, s, s, s): C and A stay equal
     const float weight = p_.march.z, early_exit = p_.march.x;
     // Scalar on purpose, as the isosurface search (204 -> 450 ms vectorised on lab1).
-    samples += forEachKeptSample(ray, j, n, [&](int, float, glm::vec3 pos, float) {
+    samples += forEachKeptSample(ray, j, n, [&](int, float, glm::vec3 pos) {
       float s = glm::clamp((value(pos) - p_.tfRange.x) * p_.tfRange.z, 0.0f, 1.0f);
       acc += weight * (1.0f - acc) * s;
       return acc < early_exit;
@@ -382,45 +365,34 @@ class Marcher {
     // minimum cannot lower the running minimum: the result is exactly the same.
     const bool mip = p_.mode.x == kModeMip, minip = p_.mode.x == kModeMinip;
     const bool leap = skipping_ && (mip || minip);
-    float brick_end = leap ? -1.0f : std::numeric_limits<float>::infinity();
+    auto keep = [&](std::size_t b) {
+      glm::vec2 range = grid_.range[b];
+      return mip ? range.y > hi : range.x < lo;
+    };
     const float infinity = std::numeric_limits<float>::infinity();
     const float stop_hi = mip ? p_.dataRange.y : infinity, stop_lo = minip ? p_.dataRange.x : -infinity;
-    std::uint64_t taken = 0;
-    for (int k = 0; k < n;) {
-      float t = ray.t0 + (float(k) + j) * step_;
-      glm::vec3 pos = ray.origin + t * ray.direction;
-      if (leap && t >= brick_end) {
-        BrickVisit visit = visitBrick(ray, pos);
-        glm::vec2 range = grid_.range[visit.index];
-        if (mip ? range.y <= hi : range.x >= lo) {
-          float entry = nextBrickEntry(ray, pos, [&](std::size_t b) {
-            glm::vec2 r = grid_.range[b];
-            return mip ? r.y > hi : r.x < lo;
-          });
-          k = firstSampleAfter(ray, entry, k, j);
-          continue;
-        }
-        brick_end = visit.t_exit;
-      }
-      if (simd_) {  // the samples up to the brick's exit in one vectorised call
-        int end = runEnd(ray, k, n, kSimdRunMax, brick_end, j);
-        const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
-        const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
+    const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
+    const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
+    // No sample exceeds the volume's maximum (or falls below its minimum): once there,
+    // the rest of the ray cannot change the result.
+    std::uint64_t taken = forEachKeptRun(ray, j, n, kSimdRunMax, leap, keep, [&](int k, int& end) {
+      if (simd_) {  // the run (up to the brick's exit) in one vectorised call
         int folded = reduceRun(simd_volume_, o, d, ray.t0, j, step_, k, end - k, stop_lo, stop_hi, &lo, &hi, &sum);
-        taken += std::uint64_t(folded);
-        k = end;
-      } else {
-        ++taken;
-        float v = value(pos);
+        end = k + folded;
+        return hi < stop_hi && lo > stop_lo;
+      }
+      for (int i = k; i < end; ++i) {
+        float v = value(ray.origin + (ray.t0 + (float(i) + j) * step_) * ray.direction);
         lo = std::min(lo, v);
         hi = std::max(hi, v);
         sum += v;
-        ++k;
+        if (hi >= stop_hi || lo <= stop_lo) {
+          end = i + 1;
+          return false;
+        }
       }
-      // No sample exceeds the volume's maximum (or falls below its minimum): once there,
-      // the rest of the ray cannot change the result.
-      if (hi >= stop_hi || lo <= stop_lo) break;
-    }
+      return true;
+    });
     samples += taken;
     float v = p_.mode.x == kModeMip ? hi : p_.mode.x == kModeMinip ? lo : float(sum / n);
     glm::vec4 c = tf_.lookup(v);
@@ -438,7 +410,7 @@ class Marcher {
     } else {
       // Scalar on purpose: runs end at brick exits, so they are short here, and the
       // vectorised search measured slower (chest isosurface 287 -> 330 ms).
-      samples += forEachKeptSample(ray, j, n, [&](int k, float t, glm::vec3 pos, float) {
+      samples += forEachKeptSample(ray, j, n, [&](int k, float t, glm::vec3 pos) {
         if (value(pos) < iso) return true;
         // The previous lattice sample (taken or skipped: both lie below iso) brackets the hit.
         if (k > 0) t_prev = ray.t0 + (float(k - 1) + j) * step_;

@@ -3,6 +3,8 @@
 #define HWY_TARGET_INCLUDE "cpu/simd_sampler.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 
+#include <optional>
+
 #include <hwy/highway.h>
 #include <hwy/contrib/math/math-inl.h>
 
@@ -260,15 +262,23 @@ HWY_INLINE V Power(DF df, V x, float e) {
   return hn::IfThenElse(positive, p, hn::Set(df, e == 0.0f ? 1.0f : 0.0f));
 }
 
-// Lanes moved up by `shift` (lane i takes lane i - shift), 1 in the lanes that empties.
-template <class DF, class V>
-HWY_INLINE V ShiftUpFillOne(DF df, V v, int shift) {
-  const hn::RebindToSigned<DF> di;
-  auto lane = hn::Iota(di, 0);
-  auto from = hn::Max(hn::Sub(lane, hn::Set(di, shift)), hn::Zero(di));
-  auto moved = hn::TableLookupLanes(v, hn::IndicesFromVec(df, from));
-  return hn::IfThenElse(hn::RebindMask(df, hn::Lt(lane, hn::Set(di, shift))), hn::Set(df, 1.0f), moved);
-}
+// Moving lanes up by `shift` (lane i takes lane i - shift) with 1 in the lanes that
+// empty: the steps of the prefix product, set up once per call.
+template <class DF>
+struct ShiftUpFillOne {
+  using Indices = decltype(hn::IndicesFromVec(DF(), hn::Zero(hn::RebindToSigned<DF>())));
+  Indices from;
+  hn::Mask<DF> emptied;
+  ShiftUpFillOne(DF df, int shift) {
+    const hn::RebindToSigned<DF> di;
+    auto lane = hn::Iota(di, 0);
+    from = hn::IndicesFromVec(df, hn::Max(hn::Sub(lane, hn::Set(di, shift)), hn::Zero(di)));
+    emptied = hn::RebindMask(df, hn::Lt(lane, hn::Set(di, shift)));
+  }
+  hn::Vec<DF> operator()(DF df, hn::Vec<DF> v) const {
+    return hn::IfThenElse(emptied, hn::Set(df, 1.0f), hn::TableLookupLanes(v, from));
+  }
+};
 
 int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origin, const float* direction,
                  float t0, float j, float step, int first, int count, float stop_transmittance,
@@ -294,6 +304,9 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
   const auto h = hn::Set(df, s.gradient_h);
   float T = *transmittance;
   constexpr int kMaxLanes = HWY_MAX_BYTES / sizeof(float);
+  int shift_count = 0;  // log2(lanes) steps of 1, 2, 4, ...
+  std::optional<ShiftUpFillOne<decltype(df)>> shifts[8];
+  for (int shift = 1; shift < lanes; shift *= 2) shifts[shift_count++].emplace(df, shift);
 
   for (int i = 0; i < count; i += lanes) {
     auto t = ray.T(df, first + i);
@@ -360,19 +373,19 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
     // early-exit transmittance.
     auto valid = hn::FirstN(df, size_t(count - i));
     auto through = hn::IfThenElse(valid, hn::Sub(one, c[3]), one);  // 1 - alpha per sample
-    for (int shift = 1; shift < lanes; shift *= 2) through = hn::Mul(through, ShiftUpFillOne(df, through, shift));
+    for (int step = 0; step < shift_count; ++step) through = hn::Mul(through, (*shifts[step])(df, through));
     const auto before = hn::Set(df, T);
-    auto after = hn::Mul(before, through);                            // T after each sample
-    auto entering = hn::Mul(before, ShiftUpFillOne(df, through, 1));  // T before each sample
+    auto after = hn::Mul(before, through);  // T after each sample
+    auto entering = lanes > 1 ? hn::Mul(before, (*shifts[0])(df, through)) : before;  // T before each sample
     auto stops = hn::And(valid, hn::Le(after, hn::Set(df, stop_transmittance)));
-    int used = std::min(lanes, count - i);
-    if (!hn::AllFalse(df, stops)) used = int(hn::FindFirstTrue(df, stops)) + 1;
+    const bool stopped = !hn::AllFalse(df, stops);
+    const int used = stopped ? int(hn::FindFirstTrue(df, stops)) + 1 : std::min(lanes, count - i);
     auto weight = hn::IfThenElseZero(hn::FirstN(df, size_t(used)), hn::Mul(entering, c[3]));
     for (int ch = 0; ch < 3; ++ch) color[ch] += hn::GetLane(hn::SumOfLanes(df, hn::Mul(weight, c[ch])));
     alignas(64) float lanes_after[kMaxLanes];
     hn::Store(after, df, lanes_after);
     T = lanes_after[used - 1];
-    if (used < std::min(lanes, count - i) || (!hn::AllFalse(df, stops))) {
+    if (stopped) {
       *transmittance = T;
       return i + used;
     }

@@ -31,6 +31,17 @@ bool enumCombo(const char* label, E& value, const char* (&names)[N]) {
   return true;
 }
 
+// A path field with a button after it (disabled unless `enabled`); true when pressed.
+bool pathAndButton(const char* id, std::string& path, const char* button, bool enabled) {
+  ImGui::SetNextItemWidth(230);
+  ImGui::InputText(id, &path);
+  ImGui::SameLine();
+  ImGui::BeginDisabled(!enabled);
+  bool pressed = ImGui::Button(button);
+  ImGui::EndDisabled();
+  return pressed;
+}
+
 void volumeSection(const Session& session, const RecentFiles& recent, UiState& ui) {
   bool enter = ImGui::InputTextWithHint("##open", "volume file, folder or scene .json", &ui.open_path,
                                         ImGuiInputTextFlags_EnterReturnsTrue);
@@ -53,18 +64,9 @@ void volumeSection(const Session& session, const RecentFiles& recent, UiState& u
     ImGui::Text("range    [%.6g, %.6g]", v.range[0], v.range[1]);
   }
   ImGui::Separator();
-  ImGui::SetNextItemWidth(230);
-  ImGui::InputText("##scene_path", &ui.scene_path);
-  ImGui::SameLine();
-  ImGui::BeginDisabled(!session.hasVolume());
-  if (ImGui::Button("Save scene")) ui.request_save_scene = true;
-  ImGui::EndDisabled();
-  ImGui::SetNextItemWidth(230);
-  ImGui::InputText("##screenshot_path", &ui.screenshot_path);
-  ImGui::SameLine();
-  ImGui::BeginDisabled(!session.hasVolume());
-  if (ImGui::Button("Save screenshot")) ui.request_screenshot = true;
-  ImGui::EndDisabled();
+  if (pathAndButton("##scene_path", ui.scene_path, "Save scene", session.hasVolume())) ui.request_save_scene = true;
+  if (pathAndButton("##screenshot_path", ui.screenshot_path, "Save screenshot", session.hasVolume()))
+    ui.request_screenshot = true;
 }
 
 void renderingSection(Scene& s, const Session& session, UiState& ui) {
