@@ -115,22 +115,6 @@ TEST(Sampler, NativeTypesReadTheSameValues) {
   EXPECT_FLOAT_EQ(sampler.trilinear({2.0f, 2.0f, 2.0f}), 1600.0f);
 }
 
-// Looking along +x at a volume with step 1: every sample falls on a voxel centre and each
-// pixel sees one voxel row. TF: grey ramp over [0, 100], opaque.
-static Scene alongTheRows(const Volume& v, RenderMode mode) {
-  Scene s;
-  s.render.mode = mode;
-  s.render.step = 1.0;
-  s.render.jitter = false;
-  s.tf.range = glm::dvec2(0.0, 100.0);
-  s.tf.color_points = {{0.0, 0, 0, 0}, {100.0, 1, 1, 1}};
-  s.tf.opacity_points = {{0.0, 1.0}, {100.0, 1.0}};
-  s.image.width = int(v.dims[1]);
-  s.image.height = int(v.dims[2]);
-  lookAlongAxis(s, v, 0, double(v.dims[2]));
-  return s;
-}
-
 // MIP, MinIP and average of a random volume seen along x with step 1: the samples
 // fall on voxel centres, so each pixel is the max / min / mean of one voxel row.
 TEST(Render, MipMinipAverageMatchTheVoxelRows) {
@@ -159,21 +143,19 @@ TEST(Render, MipMinipAverageMatchTheVoxelRows) {
 }
 
 // No sample exceeds the volume's maximum, so MIP stops at the first sample that reaches
-// it (MinIP at the minimum): a wall of the maximum at x = 3 ends every ray after 4
+// it (MinIP at the minimum): a wall of the maximum from x = 3 ends every ray after 4
 // samples, with the picture unchanged.
 TEST(Render, MipAndMinipStopAtTheVolumesExtremes) {
-  const int nx = 12, ny = 6, nz = 5, wall = 3;
-  std::mt19937 rng(4);
-  std::uniform_real_distribution<float> u(10.0f, 90.0f);
+  const int ny = 6, nz = 5;
   for (RenderMode mode : {RenderMode::mip, RenderMode::minip}) {
     const float extreme = mode == RenderMode::mip ? 100.0f : 0.0f;
-    Volume v = proceduralVolume({nx, ny, nz}, [&](int i, int, int) { return i == wall ? extreme : u(rng); });
+    Volume v = wallVolume(extreme);
     Scene s = alongTheRows(v, mode);
     RenderParams params = makeRenderParams(s, v);
     params.mode.w = 0;  // no brick leaps: only the stop
     RenderStats stats;
     Image img = renderCpu(v, params, bakeTransferFunction(s.tf, v.range), 0, &stats);
-    EXPECT_EQ(stats.samples, std::uint64_t(ny * nz * (wall + 1))) << renderModeName(mode);
+    EXPECT_EQ(stats.samples, std::uint64_t(ny * nz * (kWall + 1))) << renderModeName(mode);
     for (int py = 0; py < nz; ++py)
       for (int px = 0; px < ny; ++px) EXPECT_NEAR(img.at(px, py).r, extreme / 100.0f, 1e-3) << renderModeName(mode);
   }

@@ -3,6 +3,7 @@
 // form, and one call that renders a scene on the CPU.
 #include <cmath>
 #include <functional>
+#include <random>
 
 #include "core/render_params.h"
 #include "core/scene.h"
@@ -36,6 +37,33 @@ inline void lookAlongAxis(Scene& s, const Volume& v, int axis, double view_heigh
   s.camera.position = c - dir * (2.0 * glm::length(b[1] - b[0]) + 1.0);
   s.camera.up = axis == 2 ? glm::dvec3(0, 1, 0) : glm::dvec3(0, 0, 1);
   s.camera.ortho_height = view_height;
+}
+
+// Looking along +x at a volume with step 1: every sample falls on a voxel centre and each
+// pixel sees one voxel row. TF: grey ramp over [0, 100], opaque.
+inline Scene alongTheRows(const Volume& v, RenderMode mode) {
+  Scene s;
+  s.render.mode = mode;
+  s.render.step = 1.0;
+  s.render.jitter = false;
+  s.tf.range = glm::dvec2(0.0, 100.0);
+  s.tf.color_points = {{0.0, 0, 0, 0}, {100.0, 1, 1, 1}};
+  s.tf.opacity_points = {{0.0, 1.0}, {100.0, 1.0}};
+  s.image.width = int(v.dims[1]);
+  s.image.height = int(v.dims[2]);
+  lookAlongAxis(s, v, 0, double(v.dims[2]));
+  return s;
+}
+
+// 12 x 6 x 5 random values in [10, 90) with a wall of `extreme` at x = kWall .. kWall + 2:
+// seen along the rows, MIP (extreme 100) and MinIP (extreme 0) can stop after kWall + 1
+// samples. Three voxels thick so that a texture unit's filter, whose weights are coarse
+// (8 bits on llvmpipe), also reaches the extreme exactly, at the latest in the middle.
+inline constexpr int kWall = 3;
+inline Volume wallVolume(float extreme) {
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<float> u(10.0f, 90.0f);
+  return proceduralVolume({12, 6, 5}, [&](int i, int, int) { return i >= kWall && i <= kWall + 2 ? extreme : u(rng); });
 }
 
 inline Image render(const Volume& v, const Scene& s, int threads = 0, RenderStats* stats = nullptr) {
