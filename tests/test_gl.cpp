@@ -112,20 +112,16 @@ TEST_F(Gl, EveryVoxelTypeMatchesTheCpu) {
 // filtered value at the wall's first voxel is exact, kWall + 2 at the latest.
 TEST_F(Gl, MipAndMinipStopAtTheVolumesExtremes) {
   for (RenderMode mode : {RenderMode::mip, RenderMode::minip}) {
-    const float extreme = mode == RenderMode::mip ? 100.0f : 0.0f;
-    Volume v = wallVolume(extreme);
-    Scene s = alongTheRows(v, mode);
-    RenderParams params = makeRenderParams(s, v);
-    params.mode.w = 0;  // no brick leaps: only the stop
-    renderer_->setVolume(v);
-    renderer_->setTransferFunction(bakeTransferFunction(s.tf, v.range), params);
+    WallCase c = wallCase(mode);
+    renderer_->setVolume(c.volume);
+    renderer_->setTransferFunction(c.table, c.params);
     GlStats stats;
-    Image img = renderer_->render(params, &stats);
-    const std::uint64_t rays = std::uint64_t(v.dims[1] * v.dims[2]);
+    Image img = renderer_->render(c.params, &stats);
+    const std::uint64_t rays = std::uint64_t(img.width * img.height);
     EXPECT_GE(stats.samples, rays * (kWall + 1)) << renderModeName(mode);
     EXPECT_LE(stats.samples, rays * (kWall + 2)) << renderModeName(mode) << ": the ray should stop in the wall";
     for (int py = 0; py < img.height; ++py)
-      for (int px = 0; px < img.width; ++px) EXPECT_NEAR(img.at(px, py).r, extreme / 100.0f, 2e-3) << renderModeName(mode);
+      for (int px = 0; px < img.width; ++px) EXPECT_NEAR(img.at(px, py).r, c.extreme / 100.0f, 2e-3) << renderModeName(mode);
   }
 }
 

@@ -146,18 +146,13 @@ TEST(Render, MipMinipAverageMatchTheVoxelRows) {
 // it (MinIP at the minimum): a wall of the maximum from x = 3 ends every ray after 4
 // samples, with the picture unchanged.
 TEST(Render, MipAndMinipStopAtTheVolumesExtremes) {
-  const int ny = 6, nz = 5;
   for (RenderMode mode : {RenderMode::mip, RenderMode::minip}) {
-    const float extreme = mode == RenderMode::mip ? 100.0f : 0.0f;
-    Volume v = wallVolume(extreme);
-    Scene s = alongTheRows(v, mode);
-    RenderParams params = makeRenderParams(s, v);
-    params.mode.w = 0;  // no brick leaps: only the stop
+    WallCase c = wallCase(mode);
     RenderStats stats;
-    Image img = renderCpu(v, params, bakeTransferFunction(s.tf, v.range), 0, &stats);
-    EXPECT_EQ(stats.samples, std::uint64_t(ny * nz * (kWall + 1))) << renderModeName(mode);
-    for (int py = 0; py < nz; ++py)
-      for (int px = 0; px < ny; ++px) EXPECT_NEAR(img.at(px, py).r, extreme / 100.0f, 1e-3) << renderModeName(mode);
+    Image img = renderCpu(c.volume, c.params, c.table, 0, &stats);
+    EXPECT_EQ(stats.samples, std::uint64_t(img.width * img.height * (kWall + 1))) << renderModeName(mode);
+    for (int py = 0; py < img.height; ++py)
+      for (int px = 0; px < img.width; ++px) EXPECT_NEAR(img.at(px, py).r, c.extreme / 100.0f, 1e-3) << renderModeName(mode);
   }
 }
 

@@ -55,15 +55,30 @@ inline Scene alongTheRows(const Volume& v, RenderMode mode) {
   return s;
 }
 
-// 12 x 6 x 5 random values in [10, 90) with a wall of `extreme` at x = kWall .. kWall + 2:
-// seen along the rows, MIP (extreme 100) and MinIP (extreme 0) can stop after kWall + 1
-// samples. Three voxels thick so that a texture unit's filter, whose weights are coarse
-// (8 bits on llvmpipe), also reaches the extreme exactly, at the latest in the middle.
+// MIP (extreme 100) or MinIP (extreme 0) of 12 x 6 x 5 random values in [10, 90) with a
+// wall of the extreme at x = kWall .. kWall + 2, seen along the rows without brick leaps:
+// a ray can stop after kWall + 1 samples. Three voxels thick so that a texture unit's
+// filter, whose weights are coarse (8 bits on llvmpipe), also reaches the extreme
+// exactly, at the latest in the middle.
 inline constexpr int kWall = 3;
-inline Volume wallVolume(float extreme) {
+struct WallCase {
+  float extreme;
+  Volume volume;
+  Scene scene;
+  RenderParams params;
+  TransferTable table;
+};
+inline WallCase wallCase(RenderMode mode) {
+  WallCase c;
+  c.extreme = mode == RenderMode::mip ? 100.0f : 0.0f;
   std::mt19937 rng(4);
   std::uniform_real_distribution<float> u(10.0f, 90.0f);
-  return proceduralVolume({12, 6, 5}, [&](int i, int, int) { return i >= kWall && i <= kWall + 2 ? extreme : u(rng); });
+  c.volume = proceduralVolume({12, 6, 5}, [&](int i, int, int) { return i >= kWall && i <= kWall + 2 ? c.extreme : u(rng); });
+  c.scene = alongTheRows(c.volume, mode);
+  c.params = makeRenderParams(c.scene, c.volume);
+  c.params.mode.w = 0;  // no brick leaps: only the stop
+  c.table = bakeTransferFunction(c.scene.tf, c.volume.range);
+  return c;
 }
 
 inline Image render(const Volume& v, const Scene& s, int threads = 0, RenderStats* stats = nullptr) {
