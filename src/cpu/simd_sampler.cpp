@@ -58,14 +58,19 @@ struct Lattice {
     return ToFloat(hn::ShiftRight<16>(hn::BitCast(du, word)));
   }
 
-  // One voxel at byte offset `offset`: the word that ends at it (or starts at byte 0).
+  // The 32-bit word that starts at byte `offset`, or near the end of the data the last
+  // word, shifted down so that its low bytes are still the ones at `offset`.
+  hn::Vec<DU> WordAt(VI offset) const {
+    auto start = hn::Min(offset, last_word);
+    auto shift = hn::BitCast(du, hn::ShiftLeft<3>(hn::Sub(offset, start)));
+    return hn::BitCast(du, hn::GatherOffset(di, base, start)) >> shift;
+  }
+  // One voxel at byte offset `offset`.
   VF Fetch(VI offset) const {
     if (size == 4) return hn::BitCast(df, hn::GatherOffset(di, base, offset));  // float32
-    auto start = hn::Max(hn::Add(offset, hn::Set(di, size - 4)), hn::Zero(di));
-    auto shift = hn::BitCast(du, hn::ShiftLeft<3>(hn::Sub(offset, start)));
-    auto word = hn::BitCast(du, hn::GatherOffset(di, base, start)) >> shift;
+    auto word = WordAt(offset);
     if (size == 1) return ToFloat(hn::And(word, hn::Set(du, 0xFFu)));
-    return High16(hn::BitCast(di, hn::ShiftLeft<16>(word)));
+    return Low16(hn::BitCast(di, word));
   }
   // The voxel at byte offset `offset` and its +x neighbour (which exists: a cell's lower
   // corner is at most n - 2): one word for 8- and 16-bit voxels.
@@ -73,16 +78,15 @@ struct Lattice {
     if (!pairs) {
       first = Fetch(offset);
       second = Fetch(hn::Add(offset, ox));
-    } else if (size == 1) {
-      auto start = hn::Min(offset, last_word);
-      auto shift = hn::BitCast(du, hn::ShiftLeft<3>(hn::Sub(offset, start)));
-      auto word = hn::BitCast(du, hn::GatherOffset(di, base, start)) >> shift;
+      return;
+    }
+    auto word = WordAt(offset);
+    if (size == 1) {
       first = ToFloat(hn::And(word, hn::Set(du, 0xFFu)));
       second = ToFloat(hn::And(hn::ShiftRight<8>(word), hn::Set(du, 0xFFu)));
     } else {
-      auto word = hn::GatherOffset(di, base, offset);  // 2 * index + 4 <= bytes
-      first = Low16(word);
-      second = High16(word);
+      first = Low16(hn::BitCast(di, word));
+      second = High16(hn::BitCast(di, word));
     }
   }
   // Voxels x-1 .. x+2 of a row, `offset` the byte offset of x-1 (the caller keeps x-1 and
