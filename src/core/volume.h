@@ -3,9 +3,11 @@
 //
 // Index space: voxel (i,j,k), i fastest in memory, centres at integers.
 // World: p = origin + direction * diag(spacing) * index (DESIGN.md §5).
+#include <algorithm>
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -49,6 +51,69 @@ template <> constexpr ScalarType scalarTypeOf<std::int32_t>() { return ScalarTyp
 template <> constexpr ScalarType scalarTypeOf<float>() { return ScalarType::f32; }
 template <> constexpr ScalarType scalarTypeOf<double>() { return ScalarType::f64; }
 
+// The voxel bytes of a volume. Usually owned (a std::vector), but it can also borrow
+// memory that lives elsewhere, such as a numpy array handed in from Python, so that
+// wrapping an array costs no copy; `owner` then keeps that memory alive. The interface
+// is the part of std::vector the loaders use, so they fill it as they would a vector.
+// Copies of a borrowing storage share the borrowed bytes; resize and assign always turn
+// it into an owned buffer first.
+class VoxelStorage {
+ public:
+  VoxelStorage() = default;
+  VoxelStorage(std::vector<std::byte> owned) : owned_(std::move(owned)) {}
+  VoxelStorage& operator=(std::vector<std::byte> owned) {
+    owned_ = std::move(owned);
+    borrowed_ = nullptr;
+    borrowed_size_ = 0;
+    owner_.reset();
+    return *this;
+  }
+  static VoxelStorage borrow(std::byte* bytes, std::size_t size, std::shared_ptr<const void> owner) {
+    VoxelStorage s;
+    s.borrowed_ = bytes;
+    s.borrowed_size_ = size;
+    s.owner_ = std::move(owner);
+    return s;
+  }
+
+  bool borrowed() const { return owner_ != nullptr; }
+  std::byte* data() { return borrowed() ? borrowed_ : owned_.data(); }
+  const std::byte* data() const { return borrowed() ? borrowed_ : owned_.data(); }
+  std::size_t size() const { return borrowed() ? borrowed_size_ : owned_.size(); }
+  bool empty() const { return size() == 0; }
+  std::byte* begin() { return data(); }
+  std::byte* end() { return data() + size(); }
+  const std::byte* begin() const { return data(); }
+  const std::byte* end() const { return data() + size(); }
+  std::byte& operator[](std::size_t i) { return data()[i]; }
+  const std::byte& operator[](std::size_t i) const { return data()[i]; }
+
+  // Equal bytes, however each is held.
+  friend bool operator==(const VoxelStorage& a, const VoxelStorage& b) {
+    return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin());
+  }
+
+  void resize(std::size_t size) {
+    own();
+    owned_.resize(size);
+  }
+  void assign(std::size_t size, std::byte value) { *this = std::vector<std::byte>(size, value); }
+  template <typename It>
+  void assign(It first, It last) {
+    *this = std::vector<std::byte>(first, last);
+  }
+
+ private:
+  void own() {
+    if (borrowed()) *this = std::vector<std::byte>(begin(), end());
+  }
+
+  std::vector<std::byte> owned_;
+  std::byte* borrowed_ = nullptr;
+  std::size_t borrowed_size_ = 0;
+  std::shared_ptr<const void> owner_;
+};
+
 struct Volume {
   std::array<std::int64_t, 3> dims{0, 0, 0};
   ScalarType type = ScalarType::u8;
@@ -56,7 +121,7 @@ struct Volume {
   glm::dvec3 origin{0.0};
   // Columns are the world directions of the index axes i, j, k (unit length).
   glm::dmat3 direction{1.0};
-  std::vector<std::byte> data;  // dims[0]*dims[1]*dims[2] voxels of `type`, i fastest
+  VoxelStorage data;            // dims[0]*dims[1]*dims[2] voxels of `type`, i fastest
   glm::dvec2 range{0.0, 0.0};   // min and max data value (NaN/Inf skipped)
   std::string source;           // file or folder it was read from, for messages
 
