@@ -388,22 +388,15 @@ json sceneToJson(const Scene& s, const std::filesystem::path& base_dir) {
   return j;
 }
 
-void applySetting(json& root, const std::string& assignment) {
-  std::size_t eq = assignment.find('=');
-  if (eq == std::string::npos || eq == 0)
-    throw Error("--set '" + assignment + "': expected KEY=VALUE, e.g. --set render.mode=mip");
-  std::string key = assignment.substr(0, eq);
-  std::string text = assignment.substr(eq + 1);
-  json value = json::parse(text, nullptr, /*allow_exceptions=*/false);
-  if (value.is_discarded()) value = text;  // not JSON: the bare string
+void setDottedKey(json& root, const std::string& key, json value, const std::string& context) {
   json* node = &root;
   std::size_t start = 0;
   while (true) {
     std::size_t dot = key.find('.', start);
     std::string part = key.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
-    if (part.empty()) throw Error("--set '" + assignment + "': the key '" + key + "' has an empty part");
+    if (part.empty()) throw Error(context + ": the key '" + key + "' has an empty part");
     if (!node->is_object()) {
-      if (!node->is_null()) throw Error("--set '" + assignment + "': '" + key.substr(0, start - 1) + "' is not an object");
+      if (!node->is_null()) throw Error(context + ": '" + key.substr(0, start - 1) + "' is not an object");
       *node = json::object();
     }
     node = &(*node)[part];
@@ -411,6 +404,16 @@ void applySetting(json& root, const std::string& assignment) {
     start = dot + 1;
   }
   *node = std::move(value);
+}
+
+void applySetting(json& root, const std::string& assignment) {
+  std::size_t eq = assignment.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw Error("--set '" + assignment + "': expected KEY=VALUE, e.g. --set render.mode=mip");
+  std::string text = assignment.substr(eq + 1);
+  json value = json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (value.is_discarded()) value = text;  // not JSON: the bare string
+  setDottedKey(root, assignment.substr(0, eq), std::move(value), "--set '" + assignment + "'");
 }
 
 }  // namespace voxray

@@ -117,4 +117,8 @@ nlohmann::json sceneToJson(const Scene& scene, const std::filesystem::path& base
 // Whether the key exists is checked later, by sceneFromJson.
 void applySetting(nlohmann::json& json, const std::string& assignment);
 
+// Sets `value` at a dotted key ("render.mode"), creating the objects along it; what
+// applySetting does once it has parsed VALUE. Errors start with `context`.
+void setDottedKey(nlohmann::json& json, const std::string& key, nlohmann::json value, const std::string& context);
+
 }  // namespace voxray
