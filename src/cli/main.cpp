@@ -9,14 +9,10 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
-#include "core/render_params.h"
-#include "core/transfer_function.h"
-#include "cpu/cpu_renderer.h"
-#include "gl/egl_context.h"
-#include "gl/gl_renderer.h"
 #include "io/load_volume.h"
 #include "io/png_io.h"
 #include "io/scene_file.h"
+#include "render/scene_renderer.h"
 #include "viewer/viewer.h"
 
 using namespace voxray;
@@ -83,24 +79,9 @@ int runRender(const RenderOptions& opt) {
     scene.image.height = h;
   }
   Volume volume = loadVolume(scene.volume.path, scene.volume.raw);
-  resolveTransferFunction(scene.tf);
-  TransferTable table = bakeTransferFunction(scene.tf, volume.range);
-  RenderParams params = makeRenderParams(scene, volume);
+  SceneRenderer renderer(volume, parseRendererKind(opt.renderer), opt.threads);
   RenderStats stats;
-  Image image;
-  if (opt.renderer == "gl") {
-    auto context = EglContext::createHeadless();
-    GlRenderer gl;
-    gl.setVolume(volume);
-    gl.setTransferFunction(table, params);
-    GlStats gl_stats;
-    image = gl.render(params, &gl_stats);
-    stats.ms = gl_stats.ms;
-    stats.samples = gl_stats.samples;
-    stats.threads = 1;
-  } else {
-    image = renderCpu(volume, params, table, opt.threads, &stats);
-  }
+  Image image = renderer.render(scene, &stats);
   writePngAtomic(opt.output, image.width, image.height, toRgba8(image));
   if (opt.stats) {
     json line = {{"ms", stats.ms},         {"samples", stats.samples},   {"width", image.width},
