@@ -98,7 +98,7 @@ target_link_libraries(voxray_viewer PUBLIC voxray_gl voxray_cpu voxray_io voxray
 
 # cli: the voxray executable.
 add_executable(voxray src/cli/main.cpp)
-target_link_libraries(voxray PRIVATE voxray_io voxray_cpu voxray_gl voxray_viewer CLI11::CLI11)
+target_link_libraries(voxray PRIVATE voxray_render voxray_viewer CLI11::CLI11)
 
 enable_testing()
 find_package(GTest REQUIRED)
@@ -119,3 +119,24 @@ target_link_libraries(voxray_bench PRIVATE voxray_io voxray_cpu voxray_gl CLI11:
 # The speed limit of the CPU marcher: the same rays and tiles, trilinear samples only.
 add_executable(bare_loop bench/bare_loop.cpp)
 target_link_libraries(bare_loop PRIVATE voxray_io voxray_cpu CLI11::CLI11 TBB::tbb)
+
+# render: one scene -> picture path (CPU or GL) shared by the CLI and the Python module.
+add_library(voxray_render STATIC src/render/scene_renderer.cpp)
+target_link_libraries(voxray_render PUBLIC voxray_cpu voxray_io voxray_core PRIVATE voxray_gl)
+
+# python: the `voxray` module (pybind11 + numpy), written to build/python/.
+# Debian's interpreter is the one with python3-numpy (scripts/setup installs it); an
+# interpreter earlier on PATH (pyenv, conda) may lack numpy or differ in ABI.
+if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python_EXECUTABLE /usr/bin/python3)
+endif()
+set(PYBIND11_FINDPYTHON ON)
+find_package(Python 3 COMPONENTS Interpreter Development.Module REQUIRED)
+find_package(pybind11 CONFIG REQUIRED)
+pybind11_add_module(voxray_python python/voxray_module.cpp)
+set_target_properties(voxray_python PROPERTIES OUTPUT_NAME voxray LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
+target_link_libraries(voxray_python PRIVATE voxray_render)
+add_test(NAME Python.Module COMMAND ${Python_EXECUTABLE} -m unittest -v test_voxray_module
+         WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/tests/python)
+set_tests_properties(Python.Module PROPERTIES ENVIRONMENT
+  "PYTHONPATH=${CMAKE_BINARY_DIR}/python;VOXRAY_EXE=$<TARGET_FILE:voxray>;VOXRAY_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR};VOXRAY_SHARED_DATA=${CMAKE_CURRENT_SOURCE_DIR}/../shared/data;PYTHONDONTWRITEBYTECODE=1")
