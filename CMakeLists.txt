@@ -15,6 +15,7 @@ find_package(TBB REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(ZLIB REQUIRED)
+find_package(pugixml REQUIRED)
 # Debian's NIFTIConfig.cmake names /usr/lib/libznz.so.* paths that the package does not
 # install, so the nifti2 library is located directly.
 find_path(NIFTI_INCLUDE_DIR nifti2_io.h PATH_SUFFIXES nifti REQUIRED)
@@ -62,9 +63,10 @@ add_library(voxray_io STATIC
   src/io/raw_loader.cpp
   src/io/png_io.cpp
   src/io/scene_file.cpp
+  src/io/tf_formats.cpp
 )
 target_include_directories(voxray_io PRIVATE ${TEEM_INCLUDE_DIR} ${NIFTI_INCLUDE_DIR})
-target_link_libraries(voxray_io PUBLIC voxray_core PRIVATE ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} ${TEEM_LIBRARY} ZLIB::ZLIB PkgConfig::STB)
+target_link_libraries(voxray_io PUBLIC voxray_core PRIVATE ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} ${TEEM_LIBRARY} ZLIB::ZLIB PkgConfig::STB pugixml::pugixml)
 target_compile_definitions(voxray_io PUBLIC VOXRAY_PRESET_DIR="${CMAKE_CURRENT_SOURCE_DIR}/presets")
 
 # cpu: the multi-threaded CPU ray marcher.

@@ -4,6 +4,7 @@
 
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -12,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "io/png_io.h"
+#include "test_support.h"
 
 namespace fs = std::filesystem;
 
@@ -29,15 +31,9 @@ std::string slurp(const fs::path& p) {
   return s.str();
 }
 
-class Cli : public ::testing::Test {
+class Cli : public voxray::test::ScratchDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("voxray_cli_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
+  Cli() : ScratchDirTest("voxray_cli_") {}
 
   CommandResult voxray(const std::string& args) const {
     fs::path out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
@@ -64,12 +60,6 @@ class Cli : public ::testing::Test {
       EXPECT_EQ(e.path().filename().string().find(".out.png.tmp"), std::string::npos) << "temporary file left behind";
   }
 
-  std::string write(const std::string& name, const std::string& content) const {
-    fs::path p = dir_ / name;
-    std::ofstream(p, std::ios::binary) << content;
-    return p.string();
-  }
-  fs::path dir_;
 };
 
 const std::string kSample = std::string(VOXRAY_SOURCE_DIR) + "/data/lidc2-chest-ct.nrrd";
@@ -196,4 +186,45 @@ TEST_F(Cli, FailedRenderKeepsAnExistingOutput) {
   CommandResult r = voxray("render '" + kSample + "' -o '" + png.string() + "' --set render.mode=bogus");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_EQ(slurp(png), before);
+}
+
+TEST_F(Cli, PresetsListsEveryShippedPresetFile) {
+  CommandResult text = voxray("presets");
+  CommandResult js = voxray("presets --json");
+  ASSERT_EQ(text.exit_code, 0) << text.err;
+  ASSERT_EQ(js.exit_code, 0) << js.err;
+  nlohmann::json list = nlohmann::json::parse(js.out);
+  int files = 0;
+  for (const auto& entry : fs::directory_iterator(fs::path(VOXRAY_SOURCE_DIR) / "presets")) {
+    if (entry.path().extension() != ".json") continue;
+    ++files;
+    std::string name = entry.path().stem().string();
+    EXPECT_NE(("\n" + text.out).find("\n" + name + " "), std::string::npos) << name << " missing from:\n" << text.out;
+    EXPECT_TRUE(std::any_of(list.begin(), list.end(), [&](const nlohmann::json& p) {
+      return p["name"] == name && !p["description"].get<std::string>().empty();
+    })) << name;
+  }
+  EXPECT_EQ(int(list.size()), files);
+}
+
+TEST_F(Cli, ParaViewTfFileRendersLikeTheSamePointsAndWarnsOnStderr) {
+  std::string tf = write("chest.json", R"([{"Name": "chest", "NanColor": [1, 0, 0],
+    "RGBPoints": [0, 0, 0, 0, 90, 0.85, 0.35, 0.25, 255, 1, 1, 1],
+    "Points": [0, 0, 0.5, 0, 60, 0.02, 0.5, 0, 200, 0.6, 0.5, 0]}])");
+  fs::path a = dir_ / "file.png", b = dir_ / "points.png";
+  const std::string base = "render '" + kSample + "' --size 48x40 --renderer cpu ";
+  CommandResult r = voxray(base + "-o '" + a.string() + "' --set tf.type=file --set 'tf.file=" + tf + "'");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err, "voxray: warning: " + tf + ": NanColor is not used (voxray has no colour for NaN values)\n");
+  r = voxray(base + "-o '" + b.string() + "' --set 'tf.color_points=[[0,0,0,0],[90,0.85,0.35,0.25],[255,1,1,1]]'" +
+             " --set 'tf.opacity_points=[[0,0],[60,0.02],[200,0.6]]'");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(slurp(a), slurp(b)) << "the same TF through a file and through points";
+}
+
+TEST_F(Cli, BadTfFileIsOneErrorNamingIt) {
+  std::string tf = write("bad.1dt", "3\n0 0 0 0\n");
+  expectFailure("render '" + kSample + "' -o '" + (dir_ / "out.png").string() + "' --set tf.type=file --set 'tf.file=" + tf +
+                    "'",
+                1, tf + ": says 3 entries but ends after 1");
 }

@@ -1,9 +1,16 @@
 #pragma once
 // Shared helpers for the tests: procedural volumes whose values are known in closed
-// form, and one call that renders a scene on the CPU.
+// form, one call that renders a scene on the CPU, and a fixture with a scratch folder.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <functional>
 #include <random>
+#include <string>
 
 #include "core/render_params.h"
 #include "core/scene.h"
@@ -85,5 +92,28 @@ inline Image render(const Volume& v, const Scene& s, int threads = 0, RenderStat
   TransferTable table = bakeTransferFunction(s.tf, v.range);
   return renderCpu(v, makeRenderParams(s, v), table, threads, stats);
 }
+
+// A fresh folder per test (named after the process and the test), removed afterwards.
+class ScratchDirTest : public ::testing::Test {
+ protected:
+  explicit ScratchDirTest(std::string prefix) : prefix_(std::move(prefix)) {}
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() /
+           (prefix_ + std::to_string(::getpid()) + "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+
+  std::string write(const std::string& name, const std::string& content) const {
+    std::filesystem::path p = dir_ / name;
+    std::ofstream(p, std::ios::binary) << content;
+    return p.string();
+  }
+  std::filesystem::path dir_;
+
+ private:
+  std::string prefix_;
+};
 
 }  // namespace voxray::test

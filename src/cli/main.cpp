@@ -1,5 +1,6 @@
 // voxray: the command-line front end (DESIGN.md §3). Thin by design: it parses
 // arguments, loads the scene and volume through io, and calls a renderer.
+#include <algorithm>
 #include <cstdio>
 #include <iostream>
 #include <string>
@@ -29,6 +30,29 @@ constexpr int kExitUsage = 2;
 
 json vec3Json(glm::dvec3 v) { return json::array({v.x, v.y, v.z}); }
 
+// Resolves the scene's TF; what its file holds that voxray cannot use goes to stderr.
+void resolveWithWarnings(TransferFunctionDesc& tf) {
+  std::vector<std::string> warnings;
+  resolveTransferFunction(tf, &warnings);
+  for (const auto& w : warnings) std::cerr << "voxray: warning: " << w << "\n";
+}
+
+int runPresets(bool as_json) {
+  json list = json::array();
+  std::size_t width = 0;
+  std::vector<PresetInfo> presets = listPresets();
+  for (const auto& p : presets) {
+    list.push_back({{"name", p.name}, {"description", p.description}, {"file", p.file.string()}});
+    width = std::max(width, p.name.size());
+  }
+  if (as_json) {
+    std::cout << list.dump() << "\n";
+    return 0;
+  }
+  for (const auto& p : presets) std::cout << p.name << std::string(width + 2 - p.name.size(), ' ') << p.description << "\n";
+  return 0;
+}
+
 int runInfo(const std::string& input, bool as_json) {
   std::optional<RawLayout> raw;
   std::filesystem::path path = input;
@@ -36,6 +60,7 @@ int runInfo(const std::string& input, bool as_json) {
     Scene scene = loadScene(input, {});
     path = scene.volume.path;
     raw = scene.volume.raw;
+    resolveWithWarnings(scene.tf);
   }
   Volume v = loadVolume(path, raw);
   auto bounds = v.worldBounds();
@@ -83,7 +108,7 @@ int runRender(const RenderOptions& opt) {
     scene.image.height = h;
   }
   Volume volume = loadVolume(scene.volume.path, scene.volume.raw);
-  resolveTransferFunction(scene.tf);
+  resolveWithWarnings(scene.tf);
   TransferTable table = bakeTransferFunction(scene.tf, volume.range);
   RenderParams params = makeRenderParams(scene, volume);
   RenderStats stats;
@@ -134,6 +159,10 @@ int main(int argc, char** argv) {
   render->add_option("--threads", render_options.threads, "worker threads (default: all)")->check(CLI::Range(1, 1024));
   render->add_flag("--stats", render_options.stats, "print render statistics as one JSON line");
 
+  bool presets_json = false;
+  CLI::App* presets = app.add_subcommand("presets", "List the shipped transfer-function presets (name, description)");
+  presets->add_flag("--json", presets_json, "print one JSON array of {name, description, file}");
+
   ViewerOptions viewer_options;
   CLI::App* view = app.add_subcommand("view", "Open the interactive viewer");
   view->add_option("INPUT", viewer_options.input, "volume file or folder, or a scene .json");
@@ -158,6 +187,7 @@ int main(int argc, char** argv) {
   try {
     if (*info) return runInfo(info_input, info_json);
     if (*render) return runRender(render_options);
+    if (*presets) return runPresets(presets_json);
     if (*view) return runViewer(viewer_options);
   } catch (const Error& e) {
     std::cerr << "voxray: error: " << e.what() << "\n";

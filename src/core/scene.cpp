@@ -27,7 +27,8 @@ constexpr EnumName<RenderMode> kModes[] = {{RenderMode::composite, "composite"},
 constexpr EnumName<Interpolation> kInterpolations[] = {{Interpolation::linear, "linear"},
                                                        {Interpolation::nearest, "nearest"}};
 constexpr EnumName<TfType> kTfTypes[] = {
-    {TfType::points, "points"}, {TfType::lut, "lut"}, {TfType::bands, "bands"}, {TfType::preset, "preset"}};
+    {TfType::points, "points"}, {TfType::lut, "lut"},   {TfType::bands, "bands"},
+    {TfType::preset, "preset"}, {TfType::file, "file"}};
 constexpr EnumName<ClipSpace> kClipSpaces[] = {{ClipSpace::texture, "texture"}, {ClipSpace::world, "world"}};
 
 template <typename Enum, std::size_t N>
@@ -270,6 +271,15 @@ Scene sceneFromJson(const json& root, const std::string& origin, const std::file
         for (int k = 0; k < 4; ++k) requireRange(b, "colors", c[k], 0.0, 1.0);
     }
     s.tf.preset = r.string("preset", "");
+    std::string file = r.string("file", "");
+    if (!file.empty()) s.tf.file = resolvePath(file, base_dir);
+    s.tf.name = r.string("name", "");
+    s.tf.window = r.optionalNumber("window");
+    s.tf.level = r.optionalNumber("level");
+    if (s.tf.window.has_value() != s.tf.level.has_value())
+      r.fail(r.keyName(s.tf.window ? "level" : "window"), "is required with tf." + std::string(s.tf.window ? "window" : "level"));
+    if (s.tf.window && !(*s.tf.window > 0)) r.fail(r.keyName("window"), "must be positive");
+    if (s.tf.type == TfType::file && s.tf.file.empty()) r.fail(r.keyName("file"), "is required when tf.type is 'file'");
     if (s.tf.type == TfType::lut && s.tf.lut.empty()) r.fail(r.keyName("lut"), "is required when tf.type is 'lut'");
     if (s.tf.type == TfType::bands && s.tf.bands.colors.empty())
       r.fail(r.keyName("bands"), "is required when tf.type is 'bands'");
@@ -377,6 +387,10 @@ json sceneToJson(const Scene& s, const std::filesystem::path& base_dir) {
   if (!s.tf.bands.colors.empty())
     tf["bands"] = {{"thresholds", s.tf.bands.thresholds}, {"colors", toJson(s.tf.bands.colors)}};
   if (!s.tf.preset.empty()) tf["preset"] = s.tf.preset;
+  if (!s.tf.file.empty()) tf["file"] = relativePath(s.tf.file, base_dir);
+  if (!s.tf.name.empty()) tf["name"] = s.tf.name;
+  if (s.tf.window) tf["window"] = *s.tf.window;
+  if (s.tf.level) tf["level"] = *s.tf.level;
   json& sh = j["shading"];
   sh = {{"enabled", s.shading.enabled},   {"ambient", s.shading.ambient},     {"diffuse", s.shading.diffuse},
         {"specular", s.shading.specular}, {"shininess", s.shading.shininess}, {"gradient_h", s.shading.gradient_h}};

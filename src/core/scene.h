@@ -19,7 +19,7 @@ namespace voxray {
 enum class Projection { perspective, orthographic };
 enum class RenderMode { composite, accumulate, mip, minip, average, isosurface };
 enum class Interpolation { linear, nearest };
-enum class TfType { points, lut, bands, preset };
+enum class TfType { points, lut, bands, preset, file };
 enum class ClipSpace { texture, world };
 
 const char* renderModeName(RenderMode mode);
@@ -67,6 +67,11 @@ struct TransferFunctionDesc {
   std::optional<glm::dvec2> range;
   Band bands;
   std::string preset;
+  std::filesystem::path file;              // tf.type 'file': a TF in another program's format
+  std::string name;                        // which TF of `file`, when it holds several
+  // Window/level in data units (both or neither): the TF is stretched onto
+  // [level - window/2, level + window/2] (docs/RENDERING.md).
+  std::optional<double> window, level;
 };
 
 struct ShadingDesc {

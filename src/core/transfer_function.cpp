@@ -35,13 +35,50 @@ double entryValue(const TransferTable& t, int i) {
 }  // namespace
 
 glm::dvec2 transferRange(const TransferFunctionDesc& tf, glm::dvec2 data_range) {
+  if (tf.window && tf.level) return {*tf.level - 0.5 * *tf.window, *tf.level + 0.5 * *tf.window};
   glm::dvec2 r = tf.range.value_or(data_range);
   if (!(r[1] > r[0])) r = {r[0] - 0.5, r[0] + 0.5};
   return r;
 }
 
-TransferTable bakeTransferFunction(const TransferFunctionDesc& tf, glm::dvec2 data_range) {
-  VOXRAY_CHECK(tf.type != TfType::preset);
+void fillDefaultPoints(TransferFunctionDesc& tf, glm::dvec2 data_range) {
+  TransferFunctionDesc unwindowed = tf;
+  unwindowed.window.reset();
+  glm::dvec2 data = data_range[1] > data_range[0] ? data_range : transferRange(unwindowed, data_range);
+  if (tf.color_points.empty()) tf.color_points = {{data[0], 0, 0, 0}, {data[1], 1, 1, 1}};
+  if (tf.opacity_points.empty()) tf.opacity_points = {{data[0], 0}, {data[1], 1}};
+}
+
+TransferFunctionDesc applyWindowLevel(const TransferFunctionDesc& tf, glm::dvec2 data_range) {
+  if (!tf.window || !tf.level) return tf;
+  const glm::dvec2 window = transferRange(tf, data_range);
+  TransferFunctionDesc out = tf;
+  out.window.reset();
+  out.level.reset();
+  // The span the TF covers before the window moves it: tf.range or the data range...
+  glm::dvec2 span = transferRange(out, data_range);
+  if (out.type == TfType::points) {
+    // ...or, for points, their own span (the default ramps as bakeTransferFunction draws them).
+    fillDefaultPoints(out, data_range);
+    span = {out.color_points[0][0], out.color_points[0][0]};
+    for (const auto& p : out.color_points) span = {std::min(span[0], p[0]), std::max(span[1], p[0])};
+    for (const auto& p : out.opacity_points) span = {std::min(span[0], p[0]), std::max(span[1], p[0])};
+  }
+  // v -> window lo + (v - span lo) / (span width) * window width; a lone value goes to the level.
+  auto remap = [&](double v) {
+    if (!(span[1] > span[0])) return 0.5 * (window[0] + window[1]);
+    return window[0] + (v - span[0]) / (span[1] - span[0]) * (window[1] - window[0]);
+  };
+  for (auto& p : out.color_points) p[0] = remap(p[0]);
+  for (auto& p : out.opacity_points) p[0] = remap(p[0]);
+  for (double& t : out.bands.thresholds) t = remap(t);
+  out.range = window;
+  return out;
+}
+
+TransferTable bakeTransferFunction(const TransferFunctionDesc& windowed, glm::dvec2 data_range) {
+  VOXRAY_CHECK(windowed.type != TfType::preset && windowed.type != TfType::file);
+  const TransferFunctionDesc tf = applyWindowLevel(windowed, data_range);
   TransferTable table;
   glm::dvec2 range = transferRange(tf, data_range);
   table.lo = float(range[0]);
@@ -51,13 +88,12 @@ TransferTable bakeTransferFunction(const TransferFunctionDesc& tf, glm::dvec2 da
 
   switch (tf.type) {
     case TfType::points: {
-      glm::dvec2 data = data_range[1] > data_range[0] ? data_range : range;
+      TransferFunctionDesc filled = tf;
+      fillDefaultPoints(filled, data_range);
       std::vector<std::pair<double, glm::dvec3>> colors;
-      for (const auto& p : tf.color_points) colors.push_back({p[0], glm::dvec3(p[1], p[2], p[3])});
-      if (colors.empty()) colors = {{data[0], glm::dvec3(0.0)}, {data[1], glm::dvec3(1.0)}};
+      for (const auto& p : filled.color_points) colors.push_back({p[0], glm::dvec3(p[1], p[2], p[3])});
       std::vector<std::pair<double, double>> alphas;
-      for (const auto& p : tf.opacity_points) alphas.push_back({p[0], p[1]});
-      if (alphas.empty()) alphas = {{data[0], 0.0}, {data[1], 1.0}};
+      for (const auto& p : filled.opacity_points) alphas.push_back({p[0], p[1]});
       sortByValue(colors);
       sortByValue(alphas);
       for (int i = 0; i < TransferTable::kSize; ++i) {
@@ -89,6 +125,7 @@ TransferTable bakeTransferFunction(const TransferFunctionDesc& tf, glm::dvec2 da
       break;
     }
     case TfType::preset:
+    case TfType::file:
       break;
   }
   return table;

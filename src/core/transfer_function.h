@@ -30,12 +30,24 @@ struct TransferTable {
   }
 };
 
-// The value range the TF spans: tf.range, or the data range (widened when the
-// data is constant, so that the table has a non-empty domain).
+// The value range the TF spans: the window [level - window/2, level + window/2] when
+// tf.window/level are set, else tf.range, else the data range (widened when the data is
+// constant, so that the table has a non-empty domain).
 glm::dvec2 transferRange(const TransferFunctionDesc& tf, glm::dvec2 data_range);
 
-// Bakes points, LUT or bands. A `preset` must have been replaced by its contents,
-// and `lut_pixels` filled, by the io layer before this is called.
+// Fills empty point lists with the ramps bakeTransferFunction draws for them: grey
+// and alpha 0 -> 1 over the data range (or the TF's range when the data is constant).
+void fillDefaultPoints(TransferFunctionDesc& tf, glm::dvec2 data_range);
+
+// The TF with its window/level carried out (and cleared): points are remapped linearly
+// from their own span [min value, max value] onto the window; the LUT's span and the
+// bands' thresholds move from tf.range (or the data range) onto it; tf.range becomes the
+// window. With no window it returns `tf` unchanged (docs/RENDERING.md).
+TransferFunctionDesc applyWindowLevel(const TransferFunctionDesc& tf, glm::dvec2 data_range);
+
+// Bakes points, LUT or bands, after applyWindowLevel. A `preset` or `file` must have
+// been replaced by its contents, and `lut_pixels` filled, by the io layer before this
+// is called.
 TransferTable bakeTransferFunction(const TransferFunctionDesc& tf, glm::dvec2 data_range);
 
 // The same table with each alpha corrected for a step of `step` world units,

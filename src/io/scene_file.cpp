@@ -7,12 +7,11 @@
 
 #include "core/error.h"
 #include "io/png_io.h"
+#include "io/tf_formats.h"
 
 namespace voxray {
 
 using nlohmann::json;
-
-namespace {
 
 json readJsonFile(const std::filesystem::path& path) {
   std::ifstream in(path);
@@ -29,7 +28,26 @@ json readJsonFile(const std::filesystem::path& path) {
   }
 }
 
-}  // namespace
+void writeTextFileAtomic(const std::filesystem::path& path, const std::string& text) {
+  std::filesystem::path tmp = path;
+  tmp += ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary);
+    if (!out) throw fileError(path.string(), "cannot write");
+    out << text;
+    if (!out.flush()) {
+      out.close();
+      std::filesystem::remove(tmp);
+      throw fileError(path.string(), "writing failed");
+    }
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    throw fileError(path.string(), "cannot move the file into place: " + ec.message());
+  }
+}
 
 bool isSceneFile(const std::filesystem::path& input) { return input.extension() == ".json" && input.filename() != "index.json"; }
 
@@ -69,29 +87,43 @@ std::vector<std::string> presetNames() {
   return names;
 }
 
-void resolveTransferFunction(TransferFunctionDesc& tf) {
-  if (tf.type == TfType::preset) {
-    std::filesystem::path file;
-    for (const auto& dir : presetDirs())
-      if (std::filesystem::exists(dir / (tf.preset + ".json"))) {
-        file = dir / (tf.preset + ".json");
-        break;
-      }
-    if (file.empty()) {
-      std::string known;
-      for (const auto& n : presetNames()) known += (known.empty() ? "" : ", ") + n;
-      throw Error("scene key 'tf.preset': no preset named '" + tf.preset + "' (known: " + known + ")");
-    }
-    json preset = readJsonFile(file);
-    if (!preset.is_object() || !preset.contains("tf"))
+namespace {
+
+std::filesystem::path findPreset(const std::string& name) {
+  for (const auto& dir : presetDirs())
+    if (std::filesystem::exists(dir / (name + ".json"))) return dir / (name + ".json");
+  std::string known;
+  for (const auto& n : presetNames()) known += (known.empty() ? "" : ", ") + n;
+  throw Error("scene key 'tf.preset': no preset named '" + name + "' (known: " + known + ")");
+}
+
+}  // namespace
+
+std::vector<PresetInfo> listPresets() {
+  std::vector<PresetInfo> out;
+  for (const auto& name : presetNames()) {
+    std::filesystem::path file = findPreset(name);
+    out.push_back({name, readTransferFunctionFile(file, "").description, file});
+  }
+  return out;
+}
+
+void resolveTransferFunction(TransferFunctionDesc& tf, std::vector<std::string>* warnings) {
+  if (tf.type == TfType::preset || tf.type == TfType::file) {
+    const bool preset = tf.type == TfType::preset;
+    std::filesystem::path file = preset ? findPreset(tf.preset) : tf.file;
+    if (preset && transferFunctionFormat(file) != TfFormat::voxray)
       throw fileError(file.string(), "a preset file must hold an object with a 'tf' key");
-    json wrapper = {{"volume", {{"path", "unused"}}}, {"tf", preset.at("tf")}};
-    TransferFunctionDesc loaded = sceneFromJson(wrapper, file.string(), file.parent_path()).tf;
-    if (loaded.type == TfType::preset) throw fileError(file.string(), "a preset may not name another preset");
-    // A range given in the scene overrides the preset's.
-    if (tf.range) loaded.range = tf.range;
-    if (tf.unit_distance) loaded.unit_distance = tf.unit_distance;
-    tf = loaded;
+    TfFileContents loaded = readTransferFunctionFile(file, preset ? "" : tf.name, tf.range);
+    if (warnings) warnings->insert(warnings->end(), loaded.warnings.begin(), loaded.warnings.end());
+    // What the scene gives overrides the file's.
+    if (tf.range) loaded.tf.range = tf.range;
+    if (tf.unit_distance) loaded.tf.unit_distance = tf.unit_distance;
+    if (tf.window) {
+      loaded.tf.window = tf.window;
+      loaded.tf.level = tf.level;
+    }
+    tf = loaded.tf;
   }
   if (tf.type == TfType::lut) {
     Rgba8Image image = readPng(tf.lut);
@@ -106,17 +138,7 @@ void resolveTransferFunction(TransferFunctionDesc& tf) {
 void saveScene(const Scene& scene, const std::filesystem::path& path) {
   std::filesystem::path dir = path.parent_path();
   json j = sceneToJson(scene, std::filesystem::absolute(dir.empty() ? "." : dir).lexically_normal());
-  std::filesystem::path tmp = path;
-  tmp += ".tmp";
-  {
-    std::ofstream out(tmp);
-    if (!out) throw fileError(path.string(), "cannot write");
-    out << j.dump(2) << "\n";
-    if (!out.flush()) throw fileError(path.string(), "writing failed");
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) throw fileError(path.string(), "cannot move the scene into place: " + ec.message());
+  writeTextFileAtomic(path, j.dump(2) + "\n");
 }
 
 }  // namespace voxray

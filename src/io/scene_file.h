@@ -22,11 +22,27 @@ std::vector<std::filesystem::path> presetDirs();
 // Names of the presets found (file names without .json).
 std::vector<std::string> presetNames();
 
-// Replaces a `preset` TF by the preset file's contents and reads a LUT image into
-// tf.lut_pixels. Throws Error naming the preset or image file.
-void resolveTransferFunction(TransferFunctionDesc& tf);
+struct PresetInfo {
+  std::string name, description;
+  std::filesystem::path file;
+};
+// Every preset presetNames() finds, with its file and "description". Throws Error naming
+// a preset file that does not read.
+std::vector<PresetInfo> listPresets();
+
+// Replaces a `preset` or `file` TF by the file's contents (a range, unit distance or
+// window/level given in the scene overrides the file's) and reads a LUT image into
+// tf.lut_pixels. What the file holds that voxray cannot use is appended to `warnings`
+// ("FILE: ...", one line each). Throws Error naming the preset, TF or image file.
+void resolveTransferFunction(TransferFunctionDesc& tf, std::vector<std::string>* warnings = nullptr);
 
 // Writes the scene as pretty JSON, atomically (temporary file, then rename).
 void saveScene(const Scene& scene, const std::filesystem::path& path);
+
+// Reads a JSON file; Error "FILE: invalid JSON: ... at line L, column C".
+nlohmann::json readJsonFile(const std::filesystem::path& path);
+// Writes `text` to `path` through a temporary file and a rename, so that a failure leaves
+// no half-written file.
+void writeTextFileAtomic(const std::filesystem::path& path, const std::string& text);
 
 }  // namespace voxray
