@@ -139,6 +139,33 @@ TEST_F(Viewer, SavedSceneRendersTheSameThroughTheCli) {
   expectSimilar(a, c);
 }
 
+// A TF from a ParaView file under a window/level: the viewer prints the file's warning like
+// `voxray render` does, and shows the same picture (bit for bit on the CPU).
+TEST_F(Viewer, TfFileUnderWindowLevelWarnsAndMatchesTheCli) {
+  REQUIRE_XVFB();
+  std::ofstream(dir_ / "tf.json") << R"([{"Name": "ramp", "NanColor": [1, 0, 0],
+    "RGBPoints": [0, 0, 0, 0, 1, 1, 0.8, 0.6], "Points": [0, 0, 0.5, 0, 1, 0.5, 0.5, 0]}])";
+  fs::path scene = smallScene(), a = dir_ / "view.png", b = dir_ / "render.png";
+  json j;
+  {
+    std::ifstream in(scene);
+    j = json::parse(in);
+  }
+  j["render"]["mode"] = "composite";
+  j["tf"] = {{"type", "file"}, {"file", "tf.json"}, {"window", 120}, {"level", 140}};
+  std::ofstream(scene) << j.dump(2);
+  ProcessResult view = run(xvfb() + exe() + " view " + quoted(scene) + " --renderer cpu --screenshot " + quoted(a) +
+                               " --quit-after-frames 4",
+                           dir_ / "view.err");
+  ASSERT_EQ(view.exit_code, 0) << joined(view.stderr_lines);
+  EXPECT_NE(joined(view.stderr_lines).find("voxray: warning: " + (dir_ / "tf.json").string() + ": NanColor is not used"),
+            std::string::npos)
+      << joined(view.stderr_lines);
+  ProcessResult render = run(exe() + " render " + quoted(scene) + " -o " + quoted(b) + " --renderer cpu", dir_ / "render.err");
+  ASSERT_EQ(render.exit_code, 0) << joined(render.stderr_lines);
+  EXPECT_EQ(readPng(a).rgba, readPng(b).rgba);
+}
+
 TEST_F(Viewer, BadInputExitsWithOneErrorLine) {
   REQUIRE_XVFB();
   fs::path broken = dir_ / "broken.nrrd", out = dir_ / "X.png";

@@ -31,17 +31,6 @@ bool enumCombo(const char* label, E& value, const char* (&names)[N]) {
   return true;
 }
 
-// A path field with a button after it (disabled unless `enabled`); true when pressed.
-bool pathAndButton(const char* id, std::string& path, const char* button, bool enabled) {
-  ImGui::SetNextItemWidth(230);
-  ImGui::InputText(id, &path);
-  ImGui::SameLine();
-  ImGui::BeginDisabled(!enabled);
-  bool pressed = ImGui::Button(button);
-  ImGui::EndDisabled();
-  return pressed;
-}
-
 void volumeSection(const Session& session, const RecentFiles& recent, UiState& ui) {
   bool enter = ImGui::InputTextWithHint("##open", "volume file, folder or scene .json", &ui.open_path,
                                         ImGuiInputTextFlags_EnterReturnsTrue);
@@ -64,8 +53,8 @@ void volumeSection(const Session& session, const RecentFiles& recent, UiState& u
     ImGui::Text("range    [%.6g, %.6g]", v.range[0], v.range[1]);
   }
   ImGui::Separator();
-  if (pathAndButton("##scene_path", ui.scene_path, "Save scene", session.hasVolume())) ui.request_save_scene = true;
-  if (pathAndButton("##screenshot_path", ui.screenshot_path, "Save screenshot", session.hasVolume()))
+  if (ui::pathAndButton("##scene_path", ui.scene_path, "Save scene", session.hasVolume())) ui.request_save_scene = true;
+  if (ui::pathAndButton("##screenshot_path", ui.screenshot_path, "Save screenshot", session.hasVolume()))
     ui.request_screenshot = true;
 }
 

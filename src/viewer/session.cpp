@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 
@@ -32,6 +33,13 @@ Histogram computeHistogram(const Volume& volume) {
   return h;
 }
 
+namespace {
+// The same lines `voxray render` prints; the TF panel shows them too.
+void printWarnings(const std::vector<std::string>& warnings) {
+  for (const auto& w : warnings) std::fprintf(stderr, "voxray: warning: %s\n", w.c_str());
+}
+}  // namespace
+
 LoadedInput loadInput(const std::filesystem::path& input, int width, int height) {
   LoadedInput in;
   in.input = input;
@@ -42,7 +50,8 @@ LoadedInput loadInput(const std::filesystem::path& input, int width, int height)
   }
   in.volume = loadVolume(in.scene.volume.path, in.scene.volume.raw);
   in.resolved_tf = in.scene.tf;
-  resolveTransferFunction(in.resolved_tf);
+  resolveTransferFunction(in.resolved_tf, &in.tf_warnings);
+  printWarnings(in.tf_warnings);
   in.table = bakeTransferFunction(in.resolved_tf, in.volume.range);
   makeRenderParams(in.scene, in.volume);  // throws on a camera the marcher cannot use
   in.histogram = computeHistogram(in.volume);
@@ -54,6 +63,7 @@ void Session::adopt(LoadedInput&& loaded) {
   scene_ = std::move(loaded.scene);
   volume_ = std::move(loaded.volume);
   resolved_tf_ = std::move(loaded.resolved_tf);
+  tf_warnings_ = std::move(loaded.tf_warnings);
   table_ = std::move(loaded.table);
   histogram_ = std::move(loaded.histogram);
   home_camera_ = scene_.camera;
@@ -72,9 +82,12 @@ bool Session::applyEdit(const Scene& edited, std::string& error) {
     Scene candidate = sceneFromJson(candidate_json, "edit", {});
     TransferFunctionDesc resolved = resolved_tf_;
     TransferTable table = table_;
-    if (candidate_json["tf"] != scene_json_["tf"]) {
+    std::vector<std::string> warnings = tf_warnings_;
+    const bool tf_changed = candidate_json["tf"] != scene_json_["tf"];
+    if (tf_changed) {
       resolved = candidate.tf;
-      resolveTransferFunction(resolved);
+      warnings.clear();
+      resolveTransferFunction(resolved, &warnings);
       table = bakeTransferFunction(resolved, volume_->range);
     }
     RenderParams params = makeRenderParams(candidate, *volume_);
@@ -82,6 +95,8 @@ bool Session::applyEdit(const Scene& edited, std::string& error) {
     scene_json_ = std::move(candidate_json);
     resolved_tf_ = std::move(resolved);
     table_ = std::move(table);
+    if (tf_changed && warnings != tf_warnings_) printWarnings(warnings);
+    tf_warnings_ = std::move(warnings);
     params_ = params;
     ++revision_;
     return true;

@@ -32,6 +32,7 @@ struct LoadedInput {
   Scene scene;
   Volume volume;
   TransferFunctionDesc resolved_tf;  // presets and LUT images read in
+  std::vector<std::string> tf_warnings;  // what the TF file holds that voxray cannot use
   TransferTable table;
   Histogram histogram;
 };
@@ -44,6 +45,7 @@ class Session {
   const Volume& volume() const { return *volume_; }
   const Scene& scene() const { return scene_; }
   const TransferFunctionDesc& resolvedTf() const { return resolved_tf_; }
+  const std::vector<std::string>& tfWarnings() const { return tf_warnings_; }
   const TransferTable& table() const { return table_; }
   const Histogram& histogram() const { return histogram_; }
   const RenderParams& params() const { return params_; }
@@ -67,6 +69,7 @@ class Session {
   Scene scene_;
   nlohmann::json scene_json_;  // sceneToJson(scene_), for cheap change detection
   TransferFunctionDesc resolved_tf_;
+  std::vector<std::string> tf_warnings_;
   TransferTable table_;
   Histogram histogram_;
   RenderParams params_{};

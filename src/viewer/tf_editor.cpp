@@ -7,7 +7,9 @@
 #include <imgui.h>
 #include <imgui_stdlib.h>
 
+#include "core/error.h"
 #include "io/scene_file.h"
+#include "io/tf_formats.h"
 #include "viewer/widgets.h"
 
 namespace voxray::viewer {
@@ -19,7 +21,7 @@ constexpr float kStripHeight = 18.0f;
 constexpr float kStripGap = 4.0f;
 constexpr float kPickRadius = 7.0f;
 
-const char* kTypeNames[] = {"points", "lut", "bands", "preset"};
+const char* kTypeNames[] = {"points", "lut", "bands", "preset", "file"};  // TfType order
 
 ImU32 rgba(glm::vec4 c) { return ImGui::ColorConvertFloat4ToU32(ImVec4(c.r, c.g, c.b, c.a)); }
 
@@ -61,7 +63,8 @@ int nearest(const std::vector<V>& points, const Axes& ax, ImVec2 mouse, bool use
 void drawCanvas(TransferFunctionDesc& tf, const Session& session, TfEditorState& st, double lo, double hi) {
   const Histogram& hist = session.histogram();
   const TransferTable& table = session.table();
-  const bool editable = tf.type == TfType::points;
+  // Under a window the points are drawn where the window moves them, not where they are.
+  const bool editable = tf.type == TfType::points && !tf.window;
   ImDrawList* dl = ImGui::GetWindowDrawList();
   Axes ax{ImGui::GetCursorScreenPos(), std::max(ImGui::GetContentRegionAvail().x, 100.0f), lo, hi};
   const float total = kCurveHeight + kStripGap + kStripHeight + 8.0f;
@@ -265,12 +268,13 @@ void drawTransferFunctionEditor(TransferFunctionDesc& tf, const Session& session
 
   int type = int(tf.type);
   ImGui::SetNextItemWidth(110);
-  if (ImGui::Combo("type", &type, kTypeNames, 4) && type != int(tf.type)) {
+  if (ImGui::Combo("type", &type, kTypeNames, IM_ARRAYSIZE(kTypeNames)) && type != int(tf.type)) {
     tf.type = TfType(type);
     // Give the new kind what sceneFromJson requires of it.
     if (tf.type == TfType::bands && tf.bands.colors.empty())
       tf.bands = {{0.5 * (lo + hi)}, {glm::dvec4(0.0), glm::dvec4(1.0, 1.0, 1.0, 0.5)}};
     if (tf.type == TfType::lut && tf.lut.empty()) tf.lut = st.lut_path;
+    if (tf.type == TfType::file && tf.file.empty()) tf.file = st.file_path;
     if (tf.type == TfType::preset && tf.preset.empty()) {
       auto names = presetNames();
       if (!names.empty()) tf.preset = names.front();
@@ -294,7 +298,10 @@ void drawTransferFunctionEditor(TransferFunctionDesc& tf, const Session& session
 
   switch (tf.type) {
     case TfType::points:
-      ImGui::TextDisabled("Drag points; double-click adds (curve: opacity, strip: colour); right-click removes.");
+      if (tf.window)
+        ImGui::TextDisabled("The window stretches the points; turn window/level off to drag them.");
+      else
+        ImGui::TextDisabled("Drag points; double-click adds (curve: opacity, strip: colour); right-click removes.");
       drawPointsControls(tf, st, lo, hi);
       break;
     case TfType::lut: {
@@ -309,12 +316,23 @@ void drawTransferFunctionEditor(TransferFunctionDesc& tf, const Session& session
       drawBandsControls(tf, lo, hi);
       break;
     case TfType::preset:
-      ImGui::Text("Preset '%s' (read-only).", tf.preset.c_str());
-      ImGui::SameLine();
+    case TfType::file:
+      if (tf.type == TfType::preset) {
+        ImGui::Text("Preset '%s' (read-only).", tf.preset.c_str());
+      } else {
+        if (st.file_path.empty() && !tf.file.empty()) st.file_path = tf.file.string();
+        if (ui::pathAndButton("##tf_file", st.file_path, "Load TF file", !st.file_path.empty(), 320.0f)) tf.file = st.file_path;
+        ImGui::SetNextItemWidth(200);
+        ImGui::InputTextWithHint("name", "which TF, when the file holds several", &tf.name);
+        ImGui::TextDisabled("ParaView .json, Slicer presets.xml / .vp.json, ImageVis3D .1dt, voxray preset");
+      }
+      for (const auto& w : session.tfWarnings()) ImGui::TextColored(ImVec4(1.0f, 0.8f, 0.3f, 1.0f), "warning: %s", w.c_str());
       if (ImGui::Button("Edit a copy")) {
         // The preset's contents, with the scene's own range / unit distance if it set them.
         TransferFunctionDesc copy = session.resolvedTf();
         copy.preset.clear();
+        copy.file.clear();
+        copy.name.clear();
         copy.lut_pixels.clear();
         tf = copy;
       }
@@ -333,6 +351,34 @@ void drawTransferFunctionEditor(TransferFunctionDesc& tf, const Session& session
   ImGui::SetNextItemWidth(160);
   ui::optionalSlider("unit distance", tf.unit_distance, session.volume().smallestSpacing(),
                      1e-3 * session.volume().smallestSpacing(), 100.0 * session.volume().smallestSpacing(), "%.4g");
+
+  // tf.window / tf.level: both or neither; they start from the span the TF covers now.
+  bool windowed = tf.window.has_value();
+  if (ImGui::Checkbox("window/level", &windowed)) {
+    glm::dvec2 span = transferRange(session.resolvedTf(), range);
+    tf.window = windowed ? std::optional(span[1] - span[0]) : std::nullopt;
+    tf.level = windowed ? std::optional(0.5 * (span[0] + span[1])) : std::nullopt;
+  }
+  if (tf.window && tf.level) {
+    ImGui::SameLine();
+    ImGui::SetNextItemWidth(150);
+    ui::dragDouble("window", *tf.window, float((hi - lo) * 0.002), 1e-6 * (hi - lo), 4.0 * (hi - lo), "%.4g");
+    ImGui::SameLine();
+    ImGui::SetNextItemWidth(150);
+    ui::dragDouble("level", *tf.level, float((hi - lo) * 0.002), lo - (hi - lo), hi + (hi - lo), "%.4g");
+  }
+
+  // Save TF: what is shown (the resolved TF, window/level carried out).
+  if (ui::pathAndButton("##tf_save", st.save_path, "Save TF", !st.save_path.empty(), 320.0f)) {
+    try {
+      writeTransferFunctionFile(session.resolvedTf(), range, st.save_path);
+      st.save_status = "saved " + st.save_path;
+    } catch (const Error& e) {
+      st.save_status = e.what();
+    }
+  }
+  ImGui::SameLine();
+  ImGui::TextDisabled("%s", st.save_status.empty() ? ".json: ParaView, .1dt: ImageVis3D" : st.save_status.c_str());
 }
 
 }  // namespace voxray::viewer

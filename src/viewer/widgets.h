@@ -3,9 +3,11 @@
 // typed into it (ImGuiSliderFlags_AlwaysClamp), so a field can never hold a value outside
 // the range the scene accepts; the viewer still validates each edit before applying it.
 #include <optional>
+#include <string>
 
 #include <glm/glm.hpp>
 #include <imgui.h>
+#include <imgui_stdlib.h>
 
 namespace voxray::ui {
 
@@ -57,6 +59,17 @@ inline bool optionalSlider(const char* label, std::optional<double>& v, double r
   ImGui::EndDisabled();
   ImGui::PopID();
   return changed;
+}
+
+// A path field with a button after it (disabled unless `enabled`); true when pressed.
+inline bool pathAndButton(const char* id, std::string& path, const char* button, bool enabled, float width = 230.0f) {
+  ImGui::SetNextItemWidth(width);
+  ImGui::InputText(id, &path);
+  ImGui::SameLine();
+  ImGui::BeginDisabled(!enabled);
+  bool pressed = ImGui::Button(button);
+  ImGui::EndDisabled();
+  return pressed;
 }
 
 }  // namespace voxray::ui
