@@ -220,6 +220,12 @@ TEST_F(Cli, ParaViewTfFileRendersLikeTheSamePointsAndWarnsOnStderr) {
              " --set 'tf.opacity_points=[[0,0],[60,0.02],[200,0.6]]'");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(slurp(a), slurp(b)) << "the same TF through a file and through points";
+  // info on a scene that names the file prints the same warning.
+  std::string scene = write("scene.json", nlohmann::json({{"volume", {{"path", kSample}}},
+                                                          {"tf", {{"type", "file"}, {"file", "chest.json"}}}}).dump());
+  r = voxray("info '" + scene + "'");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err, "voxray: warning: " + tf + ": NanColor is not used (voxray has no colour for NaN values)\n");
 }
 
 TEST_F(Cli, BadTfFileIsOneErrorNamingIt) {

@@ -173,6 +173,24 @@ TEST_F(TfFiles, BadInputGivesOneClearErrorNamingTheFile) {
   expectError(write("tf.png", "x"), "unknown transfer function format");
 }
 
+TEST_F(TfFiles, VoxrayPresetFilesReadAnywhereAndOneTfFormatsTakeNoName) {
+  fs::path f = write("mine.json", R"({"description": "two points", "tf": {"opacity_points": [[0, 0], [10, 0.5]]}})");
+  EXPECT_EQ(transferFunctionFormat(f), TfFormat::voxray);
+  TfFileContents c = readTransferFunctionFile(f, "");
+  EXPECT_EQ(c.description, "two points");
+  EXPECT_EQ(c.tf.opacity_points, (Points2{{0, 0}, {10, 0.5}}));
+  EXPECT_NE(readError(f, "x").find("holds one transfer function"), std::string::npos);
+  fs::path nested = write("nested.json", R"({"tf": {"type": "preset", "preset": "ct-8bit"}})");
+  EXPECT_NE(readError(nested).find("may not name another preset"), std::string::npos);
+  TransferFunctionDesc tf;
+  try {
+    writeTransferFunctionFile(tf, {0, 1}, dir_ / "out.txt");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()).rfind((dir_ / "out.txt").string() + ": ", 0), 0u) << e.what();
+  }
+}
+
 TEST_F(TfFiles, ParaViewWriteThenReadGivesTheSamePoints) {
   TransferFunctionDesc tf;
   tf.color_points = {{-1000.25, 0, 0.1, 0.2}, {40.5, 0.9, 0.45, 0.35}, {3071, 1, 1, 1}};

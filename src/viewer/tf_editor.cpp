@@ -281,14 +281,28 @@ void drawTransferFunctionEditor(TransferFunctionDesc& tf, const Session& session
     }
   }
   ImGui::SameLine();
-  std::vector<std::string> names = presetNames();
   ImGui::SetNextItemWidth(150);
   if (ImGui::BeginCombo("preset", tf.type == TfType::preset ? tf.preset.c_str() : "(choose)")) {
-    for (const auto& name : names)
-      if (ImGui::Selectable(name.c_str(), tf.type == TfType::preset && tf.preset == name)) {
+    // Read only while the list is open; a preset that does not read shows its error.
+    std::vector<PresetInfo> presets;
+    try {
+      presets = listPresets();
+    } catch (const Error& e) {
+      ImGui::TextColored(ImVec4(1.0f, 0.4f, 0.35f, 1.0f), "%s", e.what());
+    }
+    for (const auto& p : presets) {
+      if (ImGui::Selectable(p.name.c_str(), tf.type == TfType::preset && tf.preset == p.name)) {
         tf.type = TfType::preset;
-        tf.preset = name;
+        tf.preset = p.name;
       }
+      if (ImGui::IsItemHovered() && !p.description.empty()) {
+        ImGui::BeginTooltip();
+        ImGui::PushTextWrapPos(420.0f);
+        ImGui::TextUnformatted(p.description.c_str());
+        ImGui::PopTextWrapPos();
+        ImGui::EndTooltip();
+      }
+    }
     ImGui::EndCombo();
   }
   ImGui::SameLine();
