@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -45,7 +46,7 @@ using Points2 = std::vector<glm::dvec2>;
 const char* kParaView = R"([
   {"Name": "first", "ColorSpace": "RGB", "RGBPoints": [0, 0, 0, 0, 100, 1, 0.5, 0.25],
    "Points": [0, 0, 0.5, 0, 100, 0.8, 0.5, 0]},
-  {"Name": "second", "ColorSpace": "Diverging", "NanColor": [1, 1, 0], "AnnotatedValues": ["a"],
+  {"Name": "second", "ColorSpace": "HSV", "NanColor": [1, 1, 0], "AnnotatedValues": ["a"],
    "RGBPoints": [-1, 0.2, 0.3, 0.4, 1, 0.9, 0.8, 0.7], "Points": [-1, 0.1, 0.3, 0.5, 1, 0.9, 0.5, 0]}
 ])";
 
@@ -67,11 +68,38 @@ TEST_F(TfFiles, ParaViewWarnsAboutWhatVoxrayCannotUse) {
   TfFileContents c = readTransferFunctionFile(f, "second");
   EXPECT_EQ(c.tf.color_points, (Points4{{-1, 0.2, 0.3, 0.4}, {1, 0.9, 0.8, 0.7}}));
   EXPECT_EQ(c.tf.opacity_points, (Points2{{-1, 0.1}, {1, 0.9}}));
-  EXPECT_TRUE(hasWarning(c, "ColorSpace 'Diverging'"));
+  EXPECT_TRUE(hasWarning(c, "ColorSpace 'HSV' is interpolated in RGB here"));
   EXPECT_TRUE(hasWarning(c, "1 point(s) have a midpoint"));
   EXPECT_TRUE(hasWarning(c, "NanColor"));
   EXPECT_TRUE(hasWarning(c, "AnnotatedValues"));
   for (const auto& w : c.warnings) EXPECT_EQ(w.rfind(f.string() + ": ", 0), 0u) << w;
+}
+
+TEST_F(TfFiles, ParaViewLabAndDivergingMapsAreResampledIntoRgbPoints) {
+  fs::path f = write("spaces.json", R"([
+    {"Name": "lab", "ColorSpace": "Lab", "RGBPoints": [0, 0, 0, 0, 1, 1, 1, 1]},
+    {"Name": "div", "ColorSpace": "Diverging", "RGBPoints": [-1, 0.23, 0.3, 0.75, 1, 0.7, 0.02, 0.15]}])");
+  TfFileContents lab = readTransferFunctionFile(f, "lab");
+  ASSERT_EQ(lab.tf.color_points.size(), 33u);
+  EXPECT_EQ(lab.tf.color_points.front(), glm::dvec4(0, 0, 0, 0));
+  EXPECT_EQ(lab.tf.color_points.back(), glm::dvec4(1, 1, 1, 1));
+  // Halfway in Lab is L* = 50: Y = (66/116)^3, sRGB 1.055 Y^(1/2.4) - 0.055 = 0.4663.
+  const glm::dvec4 mid = lab.tf.color_points[16];
+  const double grey = 1.055 * std::pow(std::pow(66.0 / 116.0, 3.0), 1.0 / 2.4) - 0.055;
+  EXPECT_DOUBLE_EQ(mid[0], 0.5);
+  for (int c = 1; c < 4; ++c) EXPECT_NEAR(mid[c], grey, 1e-3) << c;
+  EXPECT_TRUE(hasWarning(lab, "ColorSpace 'Lab' is resampled, 32 RGB points per segment"));
+  // A cool blue to a warm red (both M < 88) through Msh passes an unsaturated white of
+  // L* = 88 at the middle: sRGB 1.055 ((88 + 16) / 116)^(3/2.4) - 0.055.
+  TfFileContents div = readTransferFunctionFile(f, "div");
+  ASSERT_EQ(div.tf.color_points.size(), 33u);
+  const glm::dvec4 white = div.tf.color_points[16];
+  EXPECT_DOUBLE_EQ(white[0], 0.0);
+  EXPECT_NEAR(white[1], white[2], 2e-3);
+  EXPECT_NEAR(white[2], white[3], 2e-3);
+  EXPECT_NEAR(white[1], 1.055 * std::pow(std::pow(104.0 / 116.0, 3.0), 1.0 / 2.4) - 0.055, 2e-3);
+  EXPECT_GT(div.tf.color_points[8][3], div.tf.color_points[8][1]) << "bluish on the blue half";
+  EXPECT_GT(div.tf.color_points[24][1], div.tf.color_points[24][3]) << "reddish on the red half";
 }
 
 TEST_F(TfFiles, ParaViewSingleMapWithoutOpacityGetsARampOverItsColours) {

@@ -80,6 +80,25 @@ class TfBuilder {
   }
   TfFileContents& contents() { return out_; }
 
+  // Inserts `per_segment - 1` colour points into each segment, blended by `blend`, so that
+  // voxray's RGB segments follow another colour space's path.
+  template <typename Blend>
+  void resampleColors(int per_segment, Blend blend) {
+    auto& c = out_.tf.color_points;
+    std::stable_sort(c.begin(), c.end(), [](const auto& a, const auto& b) { return a[0] < b[0]; });
+    std::vector<glm::dvec4> out;
+    for (std::size_t i = 0; i < c.size(); ++i) {
+      out.push_back(c[i]);
+      if (i + 1 == c.size() || !(c[i + 1][0] > c[i][0])) continue;
+      for (int k = 1; k < per_segment; ++k) {
+        double t = double(k) / per_segment;
+        glm::dvec3 rgb = blend(glm::dvec3(c[i][1], c[i][2], c[i][3]), glm::dvec3(c[i + 1][1], c[i + 1][2], c[i + 1][3]), t);
+        out.push_back({c[i][0] + (c[i + 1][0] - c[i][0]) * t, rgb.r, rgb.g, rgb.b});
+      }
+    }
+    c = std::move(out);
+  }
+
  private:
   std::string file_;
   TfFileContents out_;
@@ -130,6 +149,80 @@ TfFileContents readVoxray(const std::filesystem::path& file, const json& root) {
   return c;
 }
 
+// --- Colour spaces: ParaView's Lab and Diverging blends ----------------------------------
+// sRGB (IEC 61966-2-1) with the D65 white point, CIE L*a*b*, and Moreland's Msh ("Diverging
+// Color Maps for Scientific Visualization", 2009), written from the published definitions.
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr glm::dvec3 kD65(0.95047, 1.0, 1.08883);
+constexpr double kLabEpsilon = 216.0 / 24389.0, kLabKappa = 24389.0 / 27.0;
+
+double srgbToLinear(double c) { return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4); }
+double linearToSrgb(double c) {
+  c = std::clamp(c, 0.0, 1.0);
+  return c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
+}
+double labF(double t) { return t > kLabEpsilon ? std::cbrt(t) : (kLabKappa * t + 16.0) / 116.0; }
+double labFInverse(double f) { return f * f * f > kLabEpsilon ? f * f * f : (116.0 * f - 16.0) / kLabKappa; }
+
+glm::dvec3 rgbToLab(glm::dvec3 c) {
+  glm::dvec3 l(srgbToLinear(c.r), srgbToLinear(c.g), srgbToLinear(c.b));
+  glm::dvec3 xyz(0.4124564 * l.r + 0.3575761 * l.g + 0.1804375 * l.b, 0.2126729 * l.r + 0.7151522 * l.g + 0.0721750 * l.b,
+                 0.0193339 * l.r + 0.1191920 * l.g + 0.9503041 * l.b);
+  double fx = labF(xyz.x / kD65.x), fy = labF(xyz.y / kD65.y), fz = labF(xyz.z / kD65.z);
+  return {116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)};
+}
+
+glm::dvec3 labToRgb(glm::dvec3 lab) {
+  double fy = (lab.x + 16.0) / 116.0, fx = fy + lab.y / 500.0, fz = fy - lab.z / 200.0;
+  glm::dvec3 xyz(kD65.x * labFInverse(fx), kD65.y * labFInverse(fy), kD65.z * labFInverse(fz));
+  return {linearToSrgb(3.2404542 * xyz.x - 1.5371385 * xyz.y - 0.4985314 * xyz.z),
+          linearToSrgb(-0.9692660 * xyz.x + 1.8760108 * xyz.y + 0.0415560 * xyz.z),
+          linearToSrgb(0.0556434 * xyz.x - 0.2040259 * xyz.y + 1.0572252 * xyz.z)};
+}
+
+glm::dvec3 labBlend(glm::dvec3 a, glm::dvec3 b, double t) { return labToRgb(glm::mix(rgbToLab(a), rgbToLab(b), t)); }
+
+glm::dvec3 labToMsh(glm::dvec3 lab) {
+  double m = glm::length(lab);
+  return {m, m > 0 ? std::acos(std::clamp(lab.x / m, -1.0, 1.0)) : 0.0, std::atan2(lab.z, lab.y)};
+}
+glm::dvec3 mshToLab(glm::dvec3 msh) {
+  return {msh.x * std::cos(msh.y), msh.x * std::sin(msh.y) * std::cos(msh.z), msh.x * std::sin(msh.y) * std::sin(msh.z)};
+}
+// The hue an unsaturated end takes toward a saturated one, so that the blend does not
+// swing through unrelated hues.
+double adjustHue(glm::dvec3 saturated, double m_unsaturated) {
+  if (saturated.x >= m_unsaturated) return saturated.z;
+  double spin = saturated.y * std::sqrt(m_unsaturated * m_unsaturated - saturated.x * saturated.x) /
+                (saturated.x * std::sin(saturated.y));
+  return saturated.z > -kPi / 3.0 ? saturated.z + spin : saturated.z - spin;
+}
+
+glm::dvec3 divergingBlend(glm::dvec3 a, glm::dvec3 b, double t) {
+  glm::dvec3 m1 = labToMsh(rgbToLab(a)), m2 = labToMsh(rgbToLab(b));
+  double hue_gap = std::abs(std::remainder(m1.z - m2.z, 2.0 * kPi));
+  // Two saturated, distinct hues meet in an unsaturated white in the middle.
+  if (m1.y > 0.05 && m2.y > 0.05 && hue_gap > kPi / 3.0) {
+    double white = std::max({m1.x, m2.x, 88.0});
+    if (t < 0.5) {
+      m2 = {white, 0.0, 0.0};
+      t *= 2.0;
+    } else {
+      m1 = {white, 0.0, 0.0};
+      t = 2.0 * t - 1.0;
+    }
+  }
+  if (m1.y < 0.05 && m2.y > 0.05)
+    m1.z = adjustHue(m2, m1.x);
+  else if (m2.y < 0.05 && m1.y > 0.05)
+    m2.z = adjustHue(m1, m2.x);
+  return labToRgb(mshToLab(glm::mix(m1, m2, t)));
+}
+
+// Colour points inserted per segment when a map blends in Lab or Msh.
+constexpr int kColorSpaceSamples = 32;
+
 // --- ParaView colour maps: [{"Name", "RGBPoints", "Points", "ColorSpace", ...}, ...] ----
 
 std::vector<json> paraViewMaps(const json& root) {
@@ -165,9 +258,22 @@ TfFileContents readParaView(const std::filesystem::path& file, const json& root,
   if (map.contains("ColorSpace")) {
     const json& cs = map.at("ColorSpace");
     std::string space = cs.is_string() ? cs.get<std::string>() : cs.dump();
-    if (space != "RGB")
+    const std::string resampled = " is resampled, " + std::to_string(kColorSpaceSamples) +
+                                  " RGB points per segment, since voxray blends colour points in RGB";
+    if (space == "Lab" || space == "CIELAB") {
+      b.resampleColors(kColorSpaceSamples, labBlend);
+      b.warn("ColorSpace '" + space + "'" + resampled);
+    } else if (space == "Lab/CIEDE2000") {
+      b.resampleColors(kColorSpaceSamples, labBlend);
+      b.warn("ColorSpace 'Lab/CIEDE2000'" + resampled + ", following the straight Lab path (ParaView spaces its "
+             "steps by CIEDE2000 distance)");
+    } else if (space == "Diverging") {
+      b.resampleColors(kColorSpaceSamples, divergingBlend);
+      b.warn("ColorSpace 'Diverging' (Moreland's Msh blend)" + resampled);
+    } else if (space != "RGB") {
       b.warn("ColorSpace '" + space + "' is interpolated in RGB here (voxray blends colour points in RGB); "
              "colours between the points differ");
+    }
   }
   if (map.contains("NanColor")) b.warn("NanColor is not used (voxray has no colour for NaN values)");
   for (const char* key : {"AnnotatedValues", "Annotations", "IndexedColors"})
