@@ -85,8 +85,9 @@ void drawCanvas(TransferFunctionDesc& tf, const Session& session, TfEditorState&
     dl->AddRectFilled(ImVec2(x0, end.y - float(h) * kCurveHeight), ImVec2(std::max(x1, x0 + 1.0f), end.y),
                       IM_COL32(90, 90, 100, 255));
   }
-  if (tf.range) {  // the span the table covers, when it is not the data range
-    for (double v : {(*tf.range)[0], (*tf.range)[1]})
+  if (tf.range || tf.window) {  // the span the table covers (range or window), when it is not the data range
+    const glm::dvec2 span = transferRange(tf, glm::dvec2(lo, hi));
+    for (double v : {span[0], span[1]})
       dl->AddLine(ImVec2(ax.xOf(v), ax.origin.y), ImVec2(ax.xOf(v), end.y), IM_COL32(120, 160, 255, 160));
   }
 
@@ -340,7 +341,9 @@ void drawTransferFunctionEditor(TransferFunctionDesc& tf, const Session& session
         ImGui::InputTextWithHint("name", "which TF, when the file holds several", &tf.name);
         ImGui::TextDisabled("ParaView .json, Slicer presets.xml / .vp.json, ImageVis3D .1dt, voxray preset");
       }
-      for (const auto& w : session.tfWarnings()) ImGui::TextColored(ImVec4(1.0f, 0.8f, 0.3f, 1.0f), "warning: %s", w.c_str());
+      ImGui::PushStyleColor(ImGuiCol_Text, ImVec4(1.0f, 0.8f, 0.3f, 1.0f));
+      for (const auto& w : session.tfWarnings()) ImGui::TextWrapped("warning: %s", w.c_str());
+      ImGui::PopStyleColor();
       if (ImGui::Button("Edit a copy")) {
         // The preset's contents, with the scene's own range / unit distance if it set them.
         TransferFunctionDesc copy = session.resolvedTf();
