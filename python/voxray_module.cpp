@@ -140,6 +140,7 @@ py::array_t<std::uint8_t> render(const py::object& subject, const py::object& sc
   voxray::Scene scene = voxray::sceneFromJson(root, "scene", std::filesystem::current_path());
   if (threads < 0) throw Error("threads: must be 0 (all) or more");
   voxray::Image image;
+  std::vector<std::string> warnings;
   {
     py::gil_scoped_release release;
     if (!volume) {
@@ -147,8 +148,11 @@ py::array_t<std::uint8_t> render(const py::object& subject, const py::object& sc
       volume = std::make_shared<Volume>(voxray::loadVolume(scene.volume.path, scene.volume.raw));
     }
     voxray::SceneRenderer scene_renderer(*volume, voxray::parseRendererKind(renderer), threads);
-    image = scene_renderer.render(scene);
+    image = scene_renderer.render(scene, nullptr, &warnings);
   }
+  // What a TF file holds that voxray cannot use: a UserWarning each, as the CLI's
+  // "voxray: warning:" lines.
+  for (const std::string& w : warnings) py::module_::import("warnings").attr("warn")(w);
   std::vector<std::uint8_t> rgba = voxray::toRgba8(image);
   py::array_t<std::uint8_t> out({image.height, image.width, 4});
   std::memcpy(out.mutable_data(), rgba.data(), rgba.size());

@@ -32,9 +32,9 @@ SceneRenderer::SceneRenderer(const Volume& volume, RendererKind kind, int thread
 
 SceneRenderer::~SceneRenderer() = default;
 
-Image SceneRenderer::render(const Scene& scene_in, RenderStats* stats) {
+Image SceneRenderer::render(const Scene& scene_in, RenderStats* stats, std::vector<std::string>* warnings) {
   Scene scene = scene_in;
-  resolveTransferFunction(scene.tf);
+  resolveTransferFunction(scene.tf, warnings);
   TransferTable table = bakeTransferFunction(scene.tf, volume_.range);
   RenderParams params = makeRenderParams(scene, volume_);
   if (!gl_) return renderCpu(volume_, params, table, threads_, stats);

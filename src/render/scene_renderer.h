@@ -5,6 +5,7 @@
 // files of the scene's transfer function) and below the front ends.
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "core/image.h"
 #include "core/scene.h"
@@ -28,7 +29,8 @@ class SceneRenderer {
   SceneRenderer& operator=(const SceneRenderer&) = delete;
 
   // The scene's volume.path is not read: the picture is of the volume given above.
-  Image render(const Scene& scene, RenderStats* stats = nullptr);
+  // What the scene's TF file holds that voxray cannot use is added to `warnings`.
+  Image render(const Scene& scene, RenderStats* stats = nullptr, std::vector<std::string>* warnings = nullptr);
   RendererKind kind() const { return kind_; }
 
  private:
