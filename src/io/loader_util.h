@@ -169,6 +169,17 @@ inline std::string oneLine(const std::string& text) {
   return out;
 }
 
+// dst[i] = src[i] * slope + inter for `count` voxels of `type`: a rescale slope/intercept
+// gives float32 voxels (the contract for rescaled volumes).
+inline void rescaleToFloat(const std::byte* src, ScalarType type, std::size_t count, double slope, double inter,
+                           float* dst) {
+  visitScalarType(type, [&](auto tag) {
+    using T = decltype(tag);
+    const T* values = reinterpret_cast<const T*>(src);
+    for (std::size_t i = 0; i < count; ++i) dst[i] = float(double(values[i]) * slope + inter);
+  });
+}
+
 // Sets the source, computes the range and validates: the last step of every loader.
 inline Volume finishVolume(Volume volume, const std::string& source) {
   volume.source = source;

@@ -81,19 +81,6 @@ bool hasRescale(const nifti_image& image) {
   return !(slope == 1.0 && inter == 0.0);
 }
 
-// value * slope + inter, as float32 (the contract for rescaled volumes).
-std::vector<std::byte> rescaleToFloat(const std::byte* native, ScalarType type, std::size_t count,
-                                      double slope, double inter) {
-  std::vector<std::byte> out(count * sizeof(float));
-  float* dst = reinterpret_cast<float*>(out.data());
-  visitScalarType(type, [&](auto tag) {
-    using T = decltype(tag);
-    const T* src = reinterpret_cast<const T*>(native);
-    for (std::size_t i = 0; i < count; ++i) dst[i] = float(double(src[i]) * slope + inter);
-  });
-  return out;
-}
-
 // What the raw header says, read with zlib (which reads plain files as they are) before
 // the library sees the file: the library prints to stderr, whatever its debug level, when
 // dim[0] or the datatype is bad, and it silently turns a dim < 1 into 1.
@@ -229,7 +216,8 @@ Volume loadNifti(const std::filesystem::path& path) {
   volume.origin = glm::dvec3(world[3]);
   if (rescale) {
     volume.type = ScalarType::f32;
-    volume.data = rescaleToFloat(native.data(), *nativeType, bytes / h.nbyper, h.scl_slope, h.scl_inter);
+    volume.data.resize(io::checkedVolumeBytes(file, dims, ScalarType::f32));
+    io::rescaleToFloat(native.data(), *nativeType, bytes / h.nbyper, h.scl_slope, h.scl_inter, volume.voxels<float>());
   } else {
     volume.type = *nativeType;
     volume.data = std::move(native);
