@@ -12,22 +12,14 @@
 #include <nlohmann/json.hpp>
 
 #include "io/png_io.h"
+#include "io_test_support.h"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-struct CommandResult {
-  int exit_code = -1;
-  std::string out, err;
-};
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using voxray::test::CommandResult;
+using voxray::test::slurp;
 
 class Cli : public ::testing::Test {
  protected:
@@ -39,16 +31,7 @@ class Cli : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
 
-  CommandResult voxray(const std::string& args) const {
-    fs::path out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
-    std::string cmd = std::string("'") + VOXRAY_EXE + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
-    int status = std::system(cmd.c_str());
-    CommandResult r;
-    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = slurp(out);
-    r.err = slurp(err);
-    return r;
-  }
+  CommandResult voxray(const std::string& args) const { return ::voxray::test::runVoxray(args, dir_); }
 
   // A failing command: the expected exit code, exactly one "voxray: error:" line that
   // mentions `needle`, and no output image.
