@@ -116,7 +116,7 @@ int main(int argc, char** argv) {
   try {
     bench::appendSizeSettings(size, settings);
     Scene scene = loadScene(scene_path, settings);
-    Volume volume = loadVolume(scene.volume.path, scene.volume.raw);
+    Volume volume = loadVolume(scene.volume);
     RenderParams params = makeRenderParams(scene, volume);
     int thread_count = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
     tbb::task_arena arena(thread_count);

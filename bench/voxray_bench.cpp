@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
   try {
     bench::appendSizeSettings(size, settings);
     Scene scene = loadScene(scene_path, settings);
-    Volume volume = loadVolume(scene.volume.path, scene.volume.raw);
+    Volume volume = loadVolume(scene.volume);
     resolveTransferFunction(scene.tf);
     TransferTable table = bakeTransferFunction(scene.tf, volume.range);
     RenderParams params = makeRenderParams(scene, volume);

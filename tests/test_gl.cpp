@@ -162,7 +162,7 @@ TEST_F(Gl, ExampleScenesMatchTheCpu) {
   for (const auto& entry : std::filesystem::directory_iterator(std::filesystem::path(VOXRAY_SOURCE_DIR) / "examples")) {
     if (entry.path().extension() != ".json" || entry.path().filename().string()[0] == '.') continue;
     Scene s = loadScene(entry.path(), {"image.width=96", "image.height=80"});
-    Volume v = loadVolume(s.volume.path, s.volume.raw);
+    Volume v = loadVolume(s.volume);
     resolveTransferFunction(s.tf);
     double db = psnr(toRgba8(render(v, s)), toRgba8(renderGl(v, s)));
     EXPECT_GE(db, 35.0) << entry.path().filename();

@@ -30,14 +30,11 @@ constexpr int kExitUsage = 2;
 json vec3Json(glm::dvec3 v) { return json::array({v.x, v.y, v.z}); }
 
 int runInfo(const std::string& input, bool as_json) {
-  std::optional<RawLayout> raw;
-  std::filesystem::path path = input;
-  if (isSceneFile(input)) {
-    Scene scene = loadScene(input, {});
-    path = scene.volume.path;
-    raw = scene.volume.raw;
-  }
-  Volume v = loadVolume(path, raw);
+  VolumeDesc desc;
+  desc.path = input;
+  if (isSceneFile(input)) desc = loadScene(input, {}).volume;
+  const std::filesystem::path& path = desc.path;
+  Volume v = loadVolume(desc);
   auto bounds = v.worldBounds();
   json direction = json::array();
   for (int row = 0; row < 3; ++row) direction.push_back(json::array({v.direction[0][row], v.direction[1][row], v.direction[2][row]}));
@@ -50,6 +47,19 @@ int runInfo(const std::string& input, bool as_json) {
                {"bounds", {vec3Json(bounds[0]), vec3Json(bounds[1])}},
                {"range", {v.range[0], v.range[1]}},
                {"bytes", v.byteCount()}};
+  // DICOM input: its series, the loaded one marked (the first, the largest, unless
+  // volume.series picks another).
+  std::vector<DicomSeriesInfo> series;
+  if (!desc.raw && isDicom(path) && !std::filesystem::exists(path / "index.json")) series = listDicomSeries(path);
+  if (!series.empty()) {
+    info["series"] = json::array();
+    for (std::size_t i = 0; i < series.size(); ++i) {
+      const DicomSeriesInfo& s = series[i];
+      const bool loaded = desc.series.empty() ? i == 0 : s.uid == desc.series;
+      info["series"].push_back({{"uid", s.uid}, {"description", s.description}, {"modality", s.modality},
+                                {"dims", {s.dims[0], s.dims[1], s.dims[2]}}, {"files", s.files}, {"loaded", loaded}});
+    }
+  }
   if (as_json) {
     std::cout << info.dump() << "\n";
     return 0;
@@ -62,6 +72,13 @@ int runInfo(const std::string& input, bool as_json) {
             << "direction: " << direction.dump() << "\n"
             << "bounds:    " << info["bounds"].dump() << "\n"
             << "range:     " << info["range"].dump() << "\n";
+  if (series.size() > 1) {
+    std::cout << "series:    " << series.size() << " (volume.series picks one by UID; * = loaded)\n";
+    for (const json& s : info["series"])
+      std::cout << "  " << (s["loaded"].get<bool>() ? "* " : "  ") << s["uid"].get<std::string>() << "  \""
+                << s["description"].get<std::string>() << "\"  " << s["modality"].get<std::string>() << "  "
+                << s["dims"][0] << " x " << s["dims"][1] << " x " << s["dims"][2] << "  (" << s["files"] << " files)\n";
+  }
   return 0;
 }
 
@@ -82,7 +99,7 @@ int runRender(const RenderOptions& opt) {
     scene.image.width = w;
     scene.image.height = h;
   }
-  Volume volume = loadVolume(scene.volume.path, scene.volume.raw);
+  Volume volume = loadVolume(scene.volume);
   resolveTransferFunction(scene.tf);
   TransferTable table = bakeTransferFunction(scene.tf, volume.range);
   RenderParams params = makeRenderParams(scene, volume);

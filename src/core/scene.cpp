@@ -198,6 +198,8 @@ Scene sceneFromJson(const json& root, const std::string& origin, const std::file
     std::string path = r.string("path", "");
     if (!path.empty()) s.volume.path = resolvePath(path, base_dir);
     if (r.has("raw")) s.volume.raw = readRawLayout(r.child("raw"));
+    s.volume.series = r.string("series", "");
+    if (r.has("series") && s.volume.series.empty()) r.fail(r.keyName("series"), "must be a SeriesInstanceUID, not empty");
     r.rejectUnknownKeys();
   }
   {
@@ -351,6 +353,7 @@ json sceneToJson(const Scene& s, const std::filesystem::path& base_dir) {
                           {"spacing", toJson(r.spacing)},
                           {"offset", r.offset}};
   }
+  if (!s.volume.series.empty()) j["volume"]["series"] = s.volume.series;
   json& cam = j["camera"];
   cam["projection"] = enumToName(kProjections, s.camera.projection);
   if (s.camera.position) cam["position"] = toJson(*s.camera.position);

@@ -27,6 +27,7 @@ const char* renderModeName(RenderMode mode);
 struct VolumeDesc {
   std::filesystem::path path;  // resolved against the scene file's folder
   std::optional<RawLayout> raw;
+  std::string series;  // DICOM SeriesInstanceUID to open; empty: the largest series
 };
 
 struct CameraDesc {

@@ -1,5 +1,7 @@
-// Picks the loader for a path: a raw layout when one is given, else the file extension,
-// else a vtk.js folder (index.json). Every loader throws voxray::Error("PATH: problem").
+// Picks the loader for a path: a raw layout when one is given, else DICOM (a folder of
+// DICOM files without index.json, a .dcm file, a file with the DICM preamble), else a
+// vtk.js folder (index.json), else the file extension. Every loader throws
+// voxray::Error("PATH: problem").
 #include "io/load_volume.h"
 
 #include "core/error.h"
@@ -11,14 +13,26 @@ namespace {
 
 constexpr const char* kSupported =
     "supported formats: .nii/.nii.gz (NIfTI), .nrrd/.nhdr (NRRD), .mhd/.mha (MetaImage), .vtk (legacy VTK "
-    "structured points), a vtk.js dataset folder (index.json), or headerless raw with a raw layout";
+    "structured points), a vtk.js dataset folder (index.json), a DICOM series folder or .dcm file, or headerless "
+    "raw with a raw layout";
 
 }  // namespace
 
 Volume loadVolume(const std::filesystem::path& path, const std::optional<RawLayout>& raw) {
+  return loadVolume(VolumeDesc{path, raw, {}});
+}
+
+Volume loadVolume(const VolumeDesc& desc) {
+  const std::filesystem::path& path = desc.path;
+  const std::optional<RawLayout>& raw = desc.raw;
   const std::string file = path.string();
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw fileError(file, "no such file");
+
+  const bool directory = std::filesystem::is_directory(path, ec);
+  const bool dicom = !raw && !(directory && std::filesystem::exists(path / "index.json", ec)) && isDicom(path);
+  if (!desc.series.empty() && !dicom)
+    throw fileError(file, "is not DICOM input, so volume.series ('" + desc.series + "') has nothing to pick");
 
   Volume volume;
   const std::string name = io::toLower(path.filename().string());
@@ -27,9 +41,12 @@ Volume loadVolume(const std::filesystem::path& path, const std::optional<RawLayo
   };
   if (raw) {
     volume = loadRaw(path, *raw);
-  } else if (std::filesystem::is_directory(path, ec)) {
+  } else if (dicom) {
+    volume = loadDicom(path, desc.series);
+  } else if (directory) {
     if (!std::filesystem::exists(path / "index.json", ec))
-      throw fileError(file, "is a folder without index.json (not a vtk.js dataset); " + std::string(kSupported));
+      throw fileError(file, "is a folder without index.json (not a vtk.js dataset) and without DICOM files; " +
+                                std::string(kSupported));
     volume = loadVtkJs(path);
   } else if (name == "index.json") {
     volume = loadVtkJs(path);

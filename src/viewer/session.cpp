@@ -40,7 +40,7 @@ LoadedInput loadInput(const std::filesystem::path& input, int width, int height)
     in.scene.image.width = width;
     in.scene.image.height = height;
   }
-  in.volume = loadVolume(in.scene.volume.path, in.scene.volume.raw);
+  in.volume = loadVolume(in.scene.volume);
   in.resolved_tf = in.scene.tf;
   resolveTransferFunction(in.resolved_tf);
   in.table = bakeTransferFunction(in.resolved_tf, in.volume.range);
