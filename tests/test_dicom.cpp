@@ -183,7 +183,8 @@ TEST(DicomSorting, ShuffledFileNamesGiveTheSameVolume) {
   TempDir dir;
   // Reversed and interleaved names, so that name order is neither position order nor its reverse.
   const int order[20] = {7, 19, 3, 12, 0, 16, 9, 5, 14, 1, 18, 10, 6, 2, 15, 8, 13, 4, 17, 11};
-  writeSeries(dir.path(), [&](int k) { return "img" + std::to_string(100 + order[k]) + ".dcm"; });
+  // Half of them without an extension: found by the DICM preamble.
+  writeSeries(dir.path(), [&](int k) { return "img" + std::to_string(100 + order[k]) + (k % 2 ? ".dcm" : ""); });
   expectSameVolume(loadVolume(dir.path()), loadVolume(kDaikon));
 }
 
@@ -347,6 +348,21 @@ TEST(DicomRescale, SlopeAndInterceptGiveFloatValues) {
   const float* out = v.voxels<float>();
   for (std::int64_t i = 0; i < v.voxelCount(); ++i) ASSERT_EQ(out[i], 2.0f * in[i] - 1024.0f) << "voxel " << i;
   EXPECT_EQ(v.range, glm::dvec2(-1024, 2 * 1059 - 1024));
+
+  // A slope and intercept of its own per slice (as PET series have): slice k gets k + 1 and k.
+  const fs::path perSlice = dir / "per-slice";
+  fs::create_directories(perSlice);
+  writeSeries(perSlice, plainName, [](int k, gdcm::DataSet& ds) {
+    setText(ds, gdcm::Tag(0x0028, 0x1053), gdcm::VR::DS, std::to_string(k + 1));
+    setText(ds, gdcm::Tag(0x0028, 0x1052), gdcm::VR::DS, std::to_string(k));
+  });
+  const Volume w = loadVolume(perSlice);
+  ASSERT_EQ(w.type, ScalarType::f32);
+  const std::int64_t slice = w.dims[0] * w.dims[1];
+  for (std::int64_t i = 0; i < w.voxelCount(); ++i) {
+    const float k = float(i / slice);
+    ASSERT_EQ(w.voxels<float>()[i], (k + 1.0f) * in[i] + k) << "voxel " << i;
+  }
 }
 
 // ---------------------------------------------------------------- several series
