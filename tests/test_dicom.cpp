@@ -486,6 +486,12 @@ TEST(DicomBadInput, NoDicomUnreadableFileAndMemoryBudget) {
   setText(f->GetDataSet(), gdcm::Tag(0x0028, 0x0008), gdcm::VR::IS, "100000");
   writeFile(f, huge / "huge.dcm");
   expectLoadError([&] { loadVolume(huge / "huge.dcm"); }, huge / "huge.dcm", "memory budget");
+  // 1 x 1 pixels in 2000000 frames fit the budget, but not the cap on per-frame records.
+  setUnsignedShort(f->GetDataSet(), gdcm::Tag(0x0028, 0x0010), 1);
+  setUnsignedShort(f->GetDataSet(), gdcm::Tag(0x0028, 0x0011), 1);
+  setText(f->GetDataSet(), gdcm::Tag(0x0028, 0x0008), gdcm::VR::IS, "2000000");
+  writeFile(f, huge / "frames.dcm");
+  expectLoadError([&] { loadVolume(huge / "frames.dcm"); }, huge / "frames.dcm", "frames");
 }
 
 // ---------------------------------------------------------------- the command line

@@ -29,6 +29,7 @@ namespace fs = std::filesystem;
 namespace {
 
 const gdcm::Tag kPixelData(0x7fe0, 0x0010);
+constexpr int kMaxFrames = 1000000;
 
 // GDCM prints warnings and errors to stderr unless told not to; voxray reports its own.
 void silenceGdcm() {
@@ -161,7 +162,15 @@ Header readHeader(const fs::path& file) {
   h.samples = unsignedShort<0x0028, 0x0002>(ds, 1);
   h.bitsAllocated = unsignedShort<0x0028, 0x0100>(ds, 0);
   h.pixelRepresentation = unsignedShort<0x0028, 0x0103>(ds, 0);
-  const int frameCount = std::max(1, int(number(ds, gdcm::Tag(0x0028, 0x0008)).value_or(1)));
+  // NumberOfFrames is checked before a record per frame is made: against the voxel budget,
+  // and against a cap for the per-frame records of tiny frames.
+  const double frameTag = std::clamp(number(ds, gdcm::Tag(0x0028, 0x0008)).value_or(1.0), 1.0, 1e15);
+  if (h.rows > 0 && h.columns > 0)
+    io::checkedVolumeBytes(file.string(), {h.columns, h.rows, std::int64_t(frameTag)}, ScalarType::u8);
+  if (frameTag > kMaxFrames)
+    throw fileError(file.string(), "declares " + std::to_string(std::int64_t(frameTag)) + " frames; at most " +
+                                       std::to_string(kMaxFrames) + " are supported");
+  const int frameCount = int(frameTag);
 
   // Top-level values, which the functional groups (enhanced multi-frame) override.
   Frame top;
