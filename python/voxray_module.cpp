@@ -94,9 +94,12 @@ std::shared_ptr<Volume> volumeFromArray(py::array array, const py::object& spaci
   return volume;
 }
 
-std::shared_ptr<Volume> loadPath(const std::filesystem::path& path) {
+std::shared_ptr<Volume> loadPath(const std::filesystem::path& path, const std::optional<std::string>& series) {
+  voxray::VolumeDesc desc;
+  desc.path = path;
+  if (series) desc.series = *series;
   py::gil_scoped_release release;
-  return std::make_shared<Volume>(voxray::loadVolume(path));
+  return std::make_shared<Volume>(voxray::loadVolume(desc));
 }
 
 // A scene dict, nested as in the JSON file ({"render": {"mode": "mip"}}) or with dotted
@@ -145,7 +148,7 @@ py::array_t<std::uint8_t> render(const py::object& subject, const py::object& sc
     py::gil_scoped_release release;
     if (!volume) {
       if (scene.volume.path.empty()) throw Error("render: give a volume, or a scene with 'volume.path'");
-      volume = std::make_shared<Volume>(voxray::loadVolume(scene.volume.path, scene.volume.raw));
+      volume = std::make_shared<Volume>(voxray::loadVolume(scene.volume));
     }
     voxray::SceneRenderer scene_renderer(*volume, voxray::parseRendererKind(renderer), threads);
     image = scene_renderer.render(scene, nullptr, &warnings);
@@ -235,7 +238,9 @@ PYBIND11_MODULE(voxray, m) {
                std::to_string(v.dims[2]) + " " + voxray::scalarTypeName(v.type) + " from " + v.source + ">";
       });
 
-  m.def("load", &loadPath, py::arg("path"), "Reads a volume file or folder (every format `voxray info` reads).");
+  m.def("load", &loadPath, py::arg("path"), py::arg("series") = py::none(),
+        "Reads a volume file or folder (every format `voxray info` reads); `series` picks a DICOM series by its "
+        "SeriesInstanceUID (default: the largest).");
   m.def("render", &render, py::arg("volume"), py::arg("scene") = py::none(), py::kw_only(),
         py::arg("renderer") = "cpu", py::arg("threads") = 0,
         "Renders a voxray.Volume, a numpy array or a volume path with a scene dict (nested as in the scene "
