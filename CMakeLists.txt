@@ -25,6 +25,8 @@ find_path(TEEM_INCLUDE_DIR teem/nrrd.h REQUIRED)
 find_library(TEEM_LIBRARY teem REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
+find_package(TIFF REQUIRED)
+find_package(pugixml REQUIRED)
 
 # The blue-noise table is computed at build time (see src/core/blue_noise_generator.cpp).
 add_executable(voxray_blue_noise_generator src/core/blue_noise_generator.cpp)
@@ -60,11 +62,13 @@ add_library(voxray_io STATIC
   src/io/vtk_legacy_loader.cpp
   src/io/vtkjs_loader.cpp
   src/io/raw_loader.cpp
+  src/io/tiff_loader.cpp
   src/io/png_io.cpp
   src/io/scene_file.cpp
 )
 target_include_directories(voxray_io PRIVATE ${TEEM_INCLUDE_DIR} ${NIFTI_INCLUDE_DIR})
-target_link_libraries(voxray_io PUBLIC voxray_core PRIVATE ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} ${TEEM_LIBRARY} ZLIB::ZLIB PkgConfig::STB)
+target_link_libraries(voxray_io PUBLIC voxray_core PRIVATE ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} ${TEEM_LIBRARY} ZLIB::ZLIB PkgConfig::STB
+                                TIFF::TIFF pugixml::pugixml)
 target_compile_definitions(voxray_io PUBLIC VOXRAY_PRESET_DIR="${CMAKE_CURRENT_SOURCE_DIR}/presets")
 
 # cpu: the multi-threaded CPU ray marcher.
@@ -104,7 +108,9 @@ enable_testing()
 find_package(GTest REQUIRED)
 file(GLOB VOXRAY_TEST_SOURCES CONFIGURE_DEPENDS tests/*.cpp)
 add_executable(voxray_tests ${VOXRAY_TEST_SOURCES})
-target_link_libraries(voxray_tests PRIVATE voxray_io voxray_cpu voxray_gl GTest::gtest_main TBB::tbb)
+# The tests write TIFFs with libtiff.
+target_link_libraries(voxray_tests PRIVATE voxray_io voxray_cpu voxray_gl GTest::gtest_main TBB::tbb
+                      TIFF::TIFF)
 target_compile_definitions(voxray_tests PRIVATE
   VOXRAY_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
   VOXRAY_SHARED_DATA="${CMAKE_CURRENT_SOURCE_DIR}/../shared/data"

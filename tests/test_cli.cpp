@@ -12,22 +12,14 @@
 #include <nlohmann/json.hpp>
 
 #include "io/png_io.h"
+#include "test_support.h"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-struct CommandResult {
-  int exit_code = -1;
-  std::string out, err;
-};
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using voxray::test::CommandResult;
+using voxray::test::slurp;
 
 class Cli : public ::testing::Test {
  protected:
@@ -39,29 +31,12 @@ class Cli : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
 
-  CommandResult voxray(const std::string& args) const {
-    fs::path out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
-    std::string cmd = std::string("'") + VOXRAY_EXE + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
-    int status = std::system(cmd.c_str());
-    CommandResult r;
-    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = slurp(out);
-    r.err = slurp(err);
-    return r;
-  }
+  CommandResult voxray(const std::string& args) const { return voxray::test::runVoxray(args, dir_); }
 
   // A failing command: the expected exit code, exactly one "voxray: error:" line that
   // mentions `needle`, and no output image.
   void expectFailure(const std::string& args, int code, const std::string& needle) const {
-    fs::path png = dir_ / "out.png";
-    CommandResult r = voxray(args);
-    EXPECT_EQ(r.exit_code, code) << args << "\n" << r.err;
-    EXPECT_EQ(r.err.rfind("voxray: error: ", 0), 0u) << r.err;
-    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
-    EXPECT_NE(r.err.find(needle), std::string::npos) << "expected '" << needle << "' in: " << r.err;
-    EXPECT_FALSE(fs::exists(png)) << args;
-    for (const auto& e : fs::directory_iterator(dir_))
-      EXPECT_EQ(e.path().filename().string().find(".out.png.tmp"), std::string::npos) << "temporary file left behind";
+    voxray::test::expectCliFailure(args, dir_, code, needle, dir_ / "out.png");
   }
 
   std::string write(const std::string& name, const std::string& content) const {
@@ -197,3 +172,4 @@ TEST_F(Cli, FailedRenderKeepsAnExistingOutput) {
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_EQ(slurp(png), before);
 }
+

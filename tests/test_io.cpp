@@ -22,6 +22,7 @@
 #include "core/volume.h"
 #include "io/compression.h"
 #include "io/load_volume.h"
+#include "test_support.h"
 
 namespace fs = std::filesystem;
 using namespace voxray;
@@ -38,27 +39,7 @@ const fs::path kSharedData = VOXRAY_SHARED_DATA;
       GTEST_SKIP() << "shared data folder " << kSharedData << " is absent; real-volume test skipped"; \
   } while (0)
 
-// A fresh folder per test, removed afterwards.
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::path(::testing::TempDir()) /
-            ("voxray_io_" + std::string(info->test_suite_name()) + "_" + info->name() + "_" +
-             std::to_string(::getpid()));
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  fs::path operator/(const std::string& name) const { return path_ / name; }
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
+using test::TempDir;
 
 using Bytes = std::vector<unsigned char>;
 
@@ -130,30 +111,7 @@ void expectVec(const glm::dvec3& actual, const glm::dvec3& expected, double tole
   for (int a = 0; a < 3; ++a) EXPECT_NEAR(actual[a], expected[a], tolerance) << "component " << a;
 }
 
-// The error must be a voxray::Error on one line that names `path`; no library may write
-// to stderr on the way.
-void expectLoadError(const std::function<void()>& load, const fs::path& path, const std::string& mentions = "") {
-  ::testing::internal::CaptureStderr();
-  std::string message;
-  bool threw = false;
-  try {
-    load();
-  } catch (const Error& e) {
-    threw = true;
-    message = e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "threw a non-voxray exception: " << e.what();
-  }
-  const std::string noise = ::testing::internal::GetCapturedStderr();
-  ASSERT_TRUE(threw) << "expected voxray::Error for " << path;
-  EXPECT_NE(message.find(path.string()), std::string::npos) << "message does not name the path: " << message;
-  EXPECT_EQ(message.find('\n'), std::string::npos) << "message has a newline: " << message;
-  EXPECT_EQ(message.find('\r'), std::string::npos) << "message has a carriage return: " << message;
-  if (!mentions.empty()) {
-    EXPECT_NE(message.find(mentions), std::string::npos) << "message lacks \"" << mentions << "\": " << message;
-  }
-  EXPECT_TRUE(noise.empty()) << "stderr noise: " << noise;
-}
+using test::expectLoadError;
 
 // A rotation of `degrees` about z, as the direction matrix (columns = index axes).
 glm::dmat3 rotationZ(double degrees) {

@@ -1,9 +1,22 @@
 #pragma once
 // Shared helpers for the tests: procedural volumes whose values are known in closed
-// form, and one call that renders a scene on the CPU.
+// form, one call that renders a scene on the CPU, the check of a loader's error, and a
+// run of the voxray executable.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <functional>
 #include <random>
+#include <sstream>
+#include <string>
+
+#include "core/error.h"
 
 #include "core/render_params.h"
 #include "core/scene.h"
@@ -84,6 +97,95 @@ inline WallCase wallCase(RenderMode mode) {
 inline Image render(const Volume& v, const Scene& s, int threads = 0, RenderStats* stats = nullptr) {
   TransferTable table = bakeTransferFunction(s.tf, v.range);
   return renderCpu(v, makeRenderParams(s, v), table, threads, stats);
+}
+
+// A fresh folder per test, removed afterwards.
+class TempDir {
+ public:
+  TempDir() {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    path_ = std::filesystem::path(::testing::TempDir()) /
+            ("voxray_test_" + std::string(info->test_suite_name()) + "_" + info->name() + "_" +
+             std::to_string(::getpid()));
+    std::filesystem::remove_all(path_);
+    std::filesystem::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+// The error must be a voxray::Error on one line that names `path`; no library may write
+// to stderr on the way.
+inline void expectLoadError(const std::function<void()>& load, const std::filesystem::path& path,
+                            const std::string& mentions = "") {
+  ::testing::internal::CaptureStderr();
+  std::string message;
+  bool threw = false;
+  try {
+    load();
+  } catch (const Error& e) {
+    threw = true;
+    message = e.what();
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << "threw a non-voxray exception: " << e.what();
+  }
+  const std::string noise = ::testing::internal::GetCapturedStderr();
+  ASSERT_TRUE(threw) << "expected voxray::Error for " << path;
+  EXPECT_NE(message.find(path.string()), std::string::npos) << "message does not name the path: " << message;
+  EXPECT_EQ(message.find('\n'), std::string::npos) << "message has a newline: " << message;
+  EXPECT_EQ(message.find('\r'), std::string::npos) << "message has a carriage return: " << message;
+  if (!mentions.empty()) {
+    EXPECT_NE(message.find(mentions), std::string::npos) << "message lacks \"" << mentions << "\": " << message;
+  }
+  EXPECT_TRUE(noise.empty()) << "stderr noise: " << noise;
+}
+
+inline std::string slurp(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+struct CommandResult {
+  int exit_code = -1;
+  std::string out, err;
+};
+
+// Runs the voxray executable with `args` (shell words), its stdout and stderr kept in `dir`.
+inline CommandResult runVoxray(const std::string& args, const std::filesystem::path& dir) {
+  std::filesystem::path out = dir / "stdout.txt", err = dir / "stderr.txt";
+  std::string cmd = std::string("'") + VOXRAY_EXE + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
+  int status = std::system(cmd.c_str());
+  CommandResult r;
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = slurp(out);
+  r.err = slurp(err);
+  return r;
+}
+
+// A failing command: the expected exit code, exactly one "voxray: error:" line that
+// mentions `needle`, and no output image `output` nor a temporary file of it in `dir`.
+inline void expectCliFailure(const std::string& args, const std::filesystem::path& dir, int code,
+                             const std::string& needle, const std::filesystem::path& output) {
+  CommandResult r = runVoxray(args, dir);
+  EXPECT_EQ(r.exit_code, code) << args << "\n" << r.err;
+  EXPECT_EQ(r.err.rfind("voxray: error: ", 0), 0u) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_NE(r.err.find(needle), std::string::npos) << "expected '" << needle << "' in: " << r.err;
+  EXPECT_FALSE(std::filesystem::exists(output)) << args;
+  std::string temporary = ".";  // appended: GCC 12 warns falsely (-Wrestrict) on "." + string + ...
+  temporary += output.filename().string();
+  temporary += ".tmp";
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    EXPECT_EQ(e.path().filename().string().find(temporary), std::string::npos) << "temporary file left behind";
 }
 
 }  // namespace voxray::test

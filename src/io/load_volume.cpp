@@ -11,7 +11,7 @@ namespace {
 
 constexpr const char* kSupported =
     "supported formats: .nii/.nii.gz (NIfTI), .nrrd/.nhdr (NRRD), .mhd/.mha (MetaImage), .vtk (legacy VTK "
-    "structured points), a vtk.js dataset folder (index.json), or headerless raw with a raw layout";
+    "structured points), .tif/.tiff (TIFF stack, OME-TIFF), a vtk.js dataset folder (index.json), or headerless raw with a raw layout";
 
 }  // namespace
 
@@ -41,6 +41,8 @@ Volume loadVolume(const std::filesystem::path& path, const std::optional<RawLayo
     volume = loadMetaImage(path);
   } else if (endsWith(".vtk")) {
     volume = loadVtkLegacy(path);
+  } else if (endsWith(".tif") || endsWith(".tiff")) {  // .ome.tif / .ome.tiff too
+    volume = loadTiff(path);
   } else {
     throw fileError(file, "unknown volume format; " + std::string(kSupported) +
                               " (for raw data give dims, type, endian, spacing and offset)");

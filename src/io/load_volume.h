@@ -21,6 +21,7 @@ Volume loadNrrd(const std::filesystem::path& path);
 Volume loadMetaImage(const std::filesystem::path& path);
 Volume loadVtkLegacy(const std::filesystem::path& path);
 Volume loadVtkJs(const std::filesystem::path& folder);
+Volume loadTiff(const std::filesystem::path& path);  // TIFF stack or OME-TIFF: one page per z slice
 Volume loadRaw(const std::filesystem::path& path, const RawLayout& layout);
 
 }  // namespace voxray
