@@ -27,6 +27,8 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 find_package(TIFF REQUIRED)
 find_package(pugixml REQUIRED)
+find_package(PNG REQUIRED)
+find_package(OpenEXR REQUIRED CONFIG)
 
 # The blue-noise table is computed at build time (see src/core/blue_noise_generator.cpp).
 add_executable(voxray_blue_noise_generator src/core/blue_noise_generator.cpp)
@@ -64,11 +66,12 @@ add_library(voxray_io STATIC
   src/io/raw_loader.cpp
   src/io/tiff_loader.cpp
   src/io/png_io.cpp
+  src/io/image_io.cpp
   src/io/scene_file.cpp
 )
 target_include_directories(voxray_io PRIVATE ${TEEM_INCLUDE_DIR} ${NIFTI_INCLUDE_DIR})
 target_link_libraries(voxray_io PUBLIC voxray_core PRIVATE ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} ${TEEM_LIBRARY} ZLIB::ZLIB PkgConfig::STB
-                                TIFF::TIFF pugixml::pugixml)
+                                TIFF::TIFF pugixml::pugixml PNG::PNG OpenEXR::OpenEXR)
 target_compile_definitions(voxray_io PUBLIC VOXRAY_PRESET_DIR="${CMAKE_CURRENT_SOURCE_DIR}/presets")
 
 # cpu: the multi-threaded CPU ray marcher.
@@ -108,9 +111,9 @@ enable_testing()
 find_package(GTest REQUIRED)
 file(GLOB VOXRAY_TEST_SOURCES CONFIGURE_DEPENDS tests/*.cpp)
 add_executable(voxray_tests ${VOXRAY_TEST_SOURCES})
-# The tests write TIFFs with libtiff.
+# The tests write TIFFs with libtiff and read 16-bit PNG and EXR back with libpng / OpenEXR.
 target_link_libraries(voxray_tests PRIVATE voxray_io voxray_cpu voxray_gl GTest::gtest_main TBB::tbb
-                      TIFF::TIFF)
+                      TIFF::TIFF PNG::PNG OpenEXR::OpenEXR)
 target_compile_definitions(voxray_tests PRIVATE
   VOXRAY_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
   VOXRAY_SHARED_DATA="${CMAKE_CURRENT_SOURCE_DIR}/../shared/data"

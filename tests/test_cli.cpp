@@ -4,6 +4,7 @@
 
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -11,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/image.h"
 #include "io/png_io.h"
 #include "test_support.h"
 
@@ -173,3 +175,92 @@ TEST_F(Cli, FailedRenderKeepsAnExistingOutput) {
   EXPECT_EQ(slurp(png), before);
 }
 
+// ---------------------------------------------------------------- output formats and turntable
+
+TEST_F(Cli, OutputFormatFollowsTheExtensionAndBitDepth) {
+  fs::path png8 = dir_ / "a.png", png16 = dir_ / "b.png", exr = dir_ / "c.exr";
+  ASSERT_EQ(voxray("render '" + kSample + "' -o '" + png8.string() + "' --size 20x16 --set render.jitter=false").exit_code, 0);
+  ASSERT_EQ(voxray("render '" + kSample + "' -o '" + png16.string() + "' --size 20x16 --set render.jitter=false --bit-depth 16")
+                .exit_code,
+            0);
+  ASSERT_EQ(voxray("render '" + kSample + "' -o '" + exr.string() + "' --size 20x16 --set render.jitter=false").exit_code, 0);
+  const voxray::test::Rgba16Image deep = voxray::test::readPng16(png16);
+  EXPECT_EQ(deep.width, 20);
+  EXPECT_EQ(deep.height, 16);
+  const voxray::Image linear = voxray::test::readExr(exr);
+  ASSERT_EQ(linear.width, 20);
+  ASSERT_EQ(linear.height, 16);
+  // The same render in three files: the EXR quantised is the 16-bit and the 8-bit PNG.
+  EXPECT_EQ(voxray::toRgba16(linear), deep.rgba);
+  EXPECT_EQ(voxray::toRgba8(linear), voxray::readPng(png8).rgba);
+}
+
+TEST_F(Cli, BadOutputFormatIsAUsageError) {
+  const fs::path out = dir_ / "out.png";
+  voxray::test::expectCliFailure("render '" + kSample + "' -o '" + (dir_ / "out.jpg").string() + "'", dir_, 2, "'.jpg'",
+                                 dir_ / "out.jpg");
+  voxray::test::expectCliFailure("render '" + kSample + "' -o '" + (dir_ / "out.exr").string() + "' --bit-depth 16", dir_,
+                                 2, "--bit-depth", dir_ / "out.exr");
+  expectFailure("render '" + kSample + "' -o '" + out.string() + "' --bit-depth 12", 2, "--bit-depth");
+  expectFailure("render '" + kSample + "' -o '" + (dir_ / "turn_%s.png").string() + "' --turntable 3", 2, "%d");
+  expectFailure("render '" + kSample + "' -o '" + out.string() + "' --turntable 0", 2, "--turntable");
+}
+
+namespace {
+// The files of dir_ other than the captured stdout and stderr, sorted.
+std::vector<std::string> outputFiles(const fs::path& dir) {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.path().filename() != "stdout.txt" && e.path().filename() != "stderr.txt") names.push_back(e.path().filename());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+}  // namespace
+
+TEST_F(Cli, TurntableWritesNumberedFramesAndFrameZeroIsThePlainRender) {
+  const std::string common = " --size 24x20 --set render.jitter=false";
+  ASSERT_EQ(voxray("render '" + kSample + "' -o '" + (dir_ / "plain.png").string() + "'" + common).exit_code, 0);
+  const std::string plain = slurp(dir_ / "plain.png");
+  fs::remove(dir_ / "plain.png");
+  CommandResult r = voxray("render '" + kSample + "' -o '" + (dir_ / "turn_%03d.png").string() + "' --turntable 4" + common);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(outputFiles(dir_), (std::vector<std::string>{"turn_000.png", "turn_001.png", "turn_002.png", "turn_003.png"}));
+  // Not a terminal: no progress bar, one final line.
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_NE(r.err.find("4 frames"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find('\r'), std::string::npos) << r.err;
+  EXPECT_EQ(slurp(dir_ / "turn_000.png"), plain);
+  EXPECT_NE(slurp(dir_ / "turn_001.png"), plain);
+  EXPECT_NE(slurp(dir_ / "turn_002.png"), slurp(dir_ / "turn_001.png"));
+}
+
+TEST_F(Cli, TurntableWithoutAPatternNumbersTheStem) {
+  CommandResult r = voxray("render '" + kSample + "' -o '" + (dir_ / "spin.exr").string() +
+                           "' --turntable 3 --size 12x10 --stats");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(outputFiles(dir_), (std::vector<std::string>{"spin_0000.exr", "spin_0001.exr", "spin_0002.exr"}));
+  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 3) << r.out;  // one --stats line per frame
+  EXPECT_EQ(voxray::test::readExr(dir_ / "spin_0002.exr").width, 12);
+}
+
+TEST_F(Cli, TurntableOnTheGlRendererMatchesTheCpu) {
+  const std::string common = "' --turntable 2 --size 24x20 --set render.jitter=false";
+  CommandResult gl = voxray("render '" + kSample + "' -o '" + (dir_ / "gl.png").string() + common + " --renderer gl");
+  if (gl.exit_code != 0 && (gl.err.find("EGL") != std::string::npos || gl.err.find("OpenGL") != std::string::npos))
+    GTEST_SKIP() << "no headless OpenGL: " << gl.err;
+  ASSERT_EQ(gl.exit_code, 0) << gl.err;
+  ASSERT_EQ(voxray("render '" + kSample + "' -o '" + (dir_ / "cpu.png").string() + common).exit_code, 0);
+  for (const char* frame : {"_0000.png", "_0001.png"})
+    EXPECT_GE(voxray::psnr(voxray::readPng(dir_ / ("gl" + std::string(frame))).rgba,
+                           voxray::readPng(dir_ / ("cpu" + std::string(frame))).rgba),
+              35.0)
+        << frame;
+}
+
+TEST_F(Cli, FailedTurntableLeavesNoFrames) {
+  expectFailure("render '" + kSample + "' -o '" + (dir_ / "turn_%d.png").string() + "' --turntable 3 --set render.mode=bogus",
+                1, "render.mode");
+  expectFailure("render '" + (dir_ / "absent.nrrd").string() + "' -o '" + (dir_ / "turn_%d.png").string() +
+                    "' --turntable 3", 1, "absent.nrrd");
+  EXPECT_EQ(outputFiles(dir_), std::vector<std::string>{});
+}

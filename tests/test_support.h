@@ -16,7 +16,19 @@
 #include <sstream>
 #include <string>
 
+#include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfInputFile.h>
+#include <png.h>
+
+#include <csetjmp>
+#include <cstdint>
+#include <cstdio>
+#include <vector>
+
 #include "core/error.h"
+#include "core/image.h"
 
 #include "core/render_params.h"
 #include "core/scene.h"
@@ -186,6 +198,68 @@ inline void expectCliFailure(const std::string& args, const std::filesystem::pat
   temporary += ".tmp";
   for (const auto& e : std::filesystem::directory_iterator(dir))
     EXPECT_EQ(e.path().filename().string().find(temporary), std::string::npos) << "temporary file left behind";
+}
+
+// A 16-bit RGBA PNG read with libpng (stb reads 8 bits only): samples in host order, row 0
+// at the top; empty for anything else. The classic API, because the simplified one turns
+// 16-bit data into linear premultiplied light.
+struct Rgba16Image {
+  int width = 0, height = 0;
+  std::vector<std::uint16_t> rgba;
+};
+// Only trivially destructible objects live across the setjmp, as longjmp requires.
+inline bool readPng16Stream(std::FILE* f, Rgba16Image& image) {
+  png_structp reader = png_create_read_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+  png_infop info = png_create_info_struct(reader);
+  if (setjmp(png_jmpbuf(reader))) {
+    png_destroy_read_struct(&reader, &info, nullptr);
+    return false;
+  }
+  png_init_io(reader, f);
+  png_read_png(reader, info, PNG_TRANSFORM_IDENTITY, nullptr);
+  const bool rgba16 = png_get_bit_depth(reader, info) == 16 && png_get_color_type(reader, info) == PNG_COLOR_TYPE_RGB_ALPHA;
+  if (rgba16) {
+    image.width = int(png_get_image_width(reader, info));
+    image.height = int(png_get_image_height(reader, info));
+    png_bytepp rows = png_get_rows(reader, info);
+    image.rgba.resize(std::size_t(image.width) * std::size_t(image.height) * 4);
+    for (int y = 0; y < image.height; ++y)
+      for (int x = 0; x < image.width * 4; ++x)  // big-endian in the file
+        image.rgba[std::size_t(y) * std::size_t(image.width) * 4 + std::size_t(x)] =
+            std::uint16_t(rows[y][2 * x] << 8 | rows[y][2 * x + 1]);
+  }
+  png_destroy_read_struct(&reader, &info, nullptr);
+  return rgba16;
+}
+inline Rgba16Image readPng16(const std::filesystem::path& path) {
+  Rgba16Image image;
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  EXPECT_NE(f, nullptr) << "cannot open " << path;
+  if (!f) return image;
+  const bool ok = readPng16Stream(f, image);
+  std::fclose(f);
+  EXPECT_TRUE(ok) << path << " is not a readable 16-bit RGBA PNG";
+  return image;
+}
+
+// The R, G, B, A float channels of an EXR, row 0 at the top.
+inline Image readExr(const std::filesystem::path& path) {
+  Imf::InputFile file(path.c_str());
+  const Imath::Box2i window = file.header().dataWindow();
+  Image image(window.max.x - window.min.x + 1, window.max.y - window.min.y + 1);
+  Imf::FrameBuffer frame;
+  char* base = reinterpret_cast<char*>(image.pixels.data()) -
+               (std::ptrdiff_t(window.min.x) + std::ptrdiff_t(window.min.y) * image.width) * std::ptrdiff_t(sizeof(glm::vec4));
+  const char* names[4] = {"R", "G", "B", "A"};
+  for (int c = 0; c < 4; ++c) {
+    EXPECT_NE(file.header().channels().findChannel(names[c]), nullptr) << path << " lacks channel " << names[c];
+    EXPECT_EQ(file.header().channels().findChannel(names[c])->type, Imf::FLOAT) << names[c];
+    frame.insert(names[c], Imf::Slice(Imf::FLOAT, base + c * sizeof(float), sizeof(glm::vec4),
+                                      sizeof(glm::vec4) * std::size_t(image.width)));
+  }
+  file.setFrameBuffer(frame);
+  file.readPixels(window.min.y, window.max.y);
+  return image;
 }
 
 }  // namespace voxray::test

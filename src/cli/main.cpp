@@ -1,7 +1,13 @@
 // voxray: the command-line front end (DESIGN.md §3). Thin by design: it parses
 // arguments, loads the scene and volume through io, and calls a renderer.
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -15,7 +21,7 @@
 #include "gl/egl_context.h"
 #include "gl/gl_renderer.h"
 #include "io/load_volume.h"
-#include "io/png_io.h"
+#include "io/image_io.h"
 #include "io/scene_file.h"
 #include "viewer/viewer.h"
 
@@ -70,9 +76,66 @@ struct RenderOptions {
   std::vector<std::string> settings;
   int threads = 0;
   bool stats = false;
+  int bit_depth = 0;  // 0: not given (8 for PNG)
+  int turntable = 0;  // frames; 0: one plain render
 };
 
+// Bad usage found after parsing (exit code 2, like CLI11's own errors).
+class UsageError : public Error {
+ public:
+  using Error::Error;
+};
+
+ImageFormat outputFormat(const RenderOptions& opt) {
+  const std::filesystem::path out = opt.output;
+  auto format = imageFormatFor(out, opt.bit_depth == 16 ? 16 : 8);
+  if (!format)
+    throw UsageError("-o " + opt.output + ": unknown output format '" + out.extension().string() +
+                     "'; use .png (8-bit, or 16-bit with --bit-depth 16) or .exr (32-bit float)");
+  if (*format == ImageFormat::exr && opt.bit_depth != 0)
+    throw UsageError("--bit-depth applies to PNG output only; EXR is always 32-bit float");
+  return *format;
+}
+
+// The frame files of a turntable: OUT as a printf pattern when it holds one conversion
+// %d (flags and width allowed, e.g. turn_%03d.png), else OUT's stem + _0000 + extension.
+std::vector<std::filesystem::path> turntableNames(const std::string& out, int frames) {
+  const auto percent = out.find('%');
+  std::vector<std::filesystem::path> names;
+  char name[4096];
+  for (int k = 0; k < frames; ++k) {
+    if (percent == std::string::npos) {
+      const std::filesystem::path path = out;
+      std::snprintf(name, sizeof name, "_%04d", k);
+      names.push_back(path.parent_path() / (path.stem().string() + name + path.extension().string()));
+      continue;
+    }
+    const auto conversion = out.find_first_not_of("0123456789", percent + 1);
+    if (conversion == std::string::npos || out[conversion] != 'd' || out.find('%', percent + 1) != std::string::npos)
+      throw UsageError("-o " + out + ": a turntable pattern takes one %d conversion (e.g. turn_%03d.png)");
+    std::snprintf(name, sizeof name, "%s%0*d%s", out.substr(0, percent).c_str(),
+                  std::atoi(out.substr(percent + 1, conversion - percent - 1).c_str()), k,
+                  out.substr(conversion + 1).c_str());
+    names.push_back(name);
+  }
+  return names;
+}
+
+// "[#####.....] 12/36 frames, 1.2 s/frame", redrawn in place on a terminal.
+void showProgress(int done, int frames, double seconds_per_frame) {
+  constexpr int kWidth = 30;
+  const int filled = done * kWidth / frames;
+  std::fprintf(stderr, "\r[%s%s] %d/%d frames, %.2f s/frame", std::string(std::size_t(filled), '#').c_str(),
+               std::string(std::size_t(kWidth - filled), '.').c_str(), done, frames, seconds_per_frame);
+  if (done == frames) std::fputc('\n', stderr);
+  std::fflush(stderr);
+}
+
 int runRender(const RenderOptions& opt) {
+  const ImageFormat format = outputFormat(opt);
+  const int frames = std::max(opt.turntable, 1);
+  const std::vector<std::filesystem::path> outputs =
+      opt.turntable > 0 ? turntableNames(opt.output, frames) : std::vector<std::filesystem::path>{opt.output};
   Scene scene = loadScene(opt.input, opt.settings);
   if (!opt.size.empty()) {
     int w = 0, h = 0;
@@ -85,29 +148,47 @@ int runRender(const RenderOptions& opt) {
   Volume volume = loadVolume(scene.volume.path, scene.volume.raw);
   resolveTransferFunction(scene.tf);
   TransferTable table = bakeTransferFunction(scene.tf, volume.range);
-  RenderParams params = makeRenderParams(scene, volume);
-  RenderStats stats;
-  Image image;
-  if (opt.renderer == "gl") {
-    auto context = EglContext::createHeadless();
-    GlRenderer gl;
-    gl.setVolume(volume);
-    gl.setTransferFunction(table, params);
-    GlStats gl_stats;
-    image = gl.render(params, &gl_stats);
-    stats.ms = gl_stats.ms;
-    stats.samples = gl_stats.samples;
-    stats.threads = 1;
-  } else {
-    image = renderCpu(volume, params, table, opt.threads, &stats);
-  }
-  writePngAtomic(opt.output, image.width, image.height, toRgba8(image));
-  if (opt.stats) {
-    json line = {{"ms", stats.ms},         {"samples", stats.samples},   {"width", image.width},
-                 {"height", image.height}, {"renderer", opt.renderer},   {"threads", stats.threads},
-                 {"mode", renderModeName(scene.render.mode)}, {"frames", scene.render.frames},
-                 {"samples_per_second", stats.ms > 0 ? double(stats.samples) / (stats.ms * 1e-3) : 0.0}};
-    std::cout << line.dump() << "\n";
+  const ResolvedCamera start = resolveCamera(scene, volume);
+  // The GL context and renderer are made once and serve every frame.
+  std::unique_ptr<EglContext> context;
+  std::unique_ptr<GlRenderer> gl;
+  const bool progress_bar = opt.turntable > 0 && ::isatty(STDERR_FILENO);
+  const auto began = std::chrono::steady_clock::now();
+  for (int frame = 0; frame < frames; ++frame) {
+    if (opt.turntable > 0) setSceneCamera(scene, turntableCamera(start, frame, frames));
+    RenderParams params = makeRenderParams(scene, volume);
+    RenderStats stats;
+    Image image;
+    if (opt.renderer == "gl") {
+      if (!gl) {
+        context = EglContext::createHeadless();
+        gl = std::make_unique<GlRenderer>();
+        gl->setVolume(volume);
+        gl->setTransferFunction(table, params);  // the camera does not enter it
+      }
+      GlStats gl_stats;
+      image = gl->render(params, &gl_stats);
+      stats.ms = gl_stats.ms;
+      stats.samples = gl_stats.samples;
+      stats.threads = 1;
+    } else {
+      image = renderCpu(volume, params, table, opt.threads, &stats);
+    }
+    writeImageAtomic(outputs[std::size_t(frame)], image, format);
+    if (opt.stats) {
+      json line = {{"ms", stats.ms},         {"samples", stats.samples},   {"width", image.width},
+                   {"height", image.height}, {"renderer", opt.renderer},   {"threads", stats.threads},
+                   {"mode", renderModeName(scene.render.mode)}, {"frames", scene.render.frames},
+                   {"samples_per_second", stats.ms > 0 ? double(stats.samples) / (stats.ms * 1e-3) : 0.0}};
+      if (opt.turntable > 0) line["turntable_frame"] = frame;
+      std::cout << line.dump() << std::endl;
+    }
+    const double seconds_per_frame =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - began).count() / double(frame + 1);
+    if (progress_bar) showProgress(frame + 1, frames, seconds_per_frame);
+    else if (opt.turntable > 0 && frame + 1 == frames)
+      std::fprintf(stderr, "voxray: turntable: %d frames written, %s ... %s, %.2f s/frame\n", frames,
+                   outputs.front().c_str(), outputs.back().c_str(), seconds_per_frame);
   }
   return 0;
 }
@@ -125,9 +206,17 @@ int main(int argc, char** argv) {
   info->add_flag("--json", info_json, "print one JSON object");
 
   RenderOptions render_options;
-  CLI::App* render = app.add_subcommand("render", "Render a volume or scene to a PNG");
+  CLI::App* render = app.add_subcommand("render", "Render a volume or scene to a PNG or EXR image");
   render->add_option("INPUT", render_options.input, "volume file or folder, or a scene .json")->required();
-  render->add_option("-o,--output", render_options.output, "output PNG")->required();
+  render->add_option("-o,--output", render_options.output,
+                     "output image: .png (8-bit, or 16-bit with --bit-depth 16) or .exr (32-bit float, premultiplied); "
+                     "with --turntable a printf pattern such as turn_%03d.png")
+      ->required();
+  render->add_option("--bit-depth", render_options.bit_depth, "bits per PNG channel: 8 (default) or 16")
+      ->check(CLI::IsMember({8, 16}));
+  render->add_option("--turntable", render_options.turntable,
+                     "render N frames orbiting the target about the camera's up axis, 360/N degrees apart")
+      ->check(CLI::Range(1, 100000));
   render->add_option("--size", render_options.size, "image size WxH (overrides image.width/height)");
   render->add_option("--renderer", render_options.renderer, "cpu or gl")->check(CLI::IsMember({"cpu", "gl"}));
   render->add_option("--set", render_options.settings, "KEY=VALUE: set a scene key (JSON value or bare string)");
@@ -159,6 +248,9 @@ int main(int argc, char** argv) {
     if (*info) return runInfo(info_input, info_json);
     if (*render) return runRender(render_options);
     if (*view) return runViewer(viewer_options);
+  } catch (const UsageError& e) {
+    std::cerr << "voxray: error: " << e.what() << " (run 'voxray --help')\n";
+    return kExitUsage;
   } catch (const Error& e) {
     std::cerr << "voxray: error: " << e.what() << "\n";
     return kExitBadInput;

@@ -8,9 +8,13 @@
 
 namespace voxray {
 
-std::vector<std::uint8_t> toRgba8(const Image& image) {
-  std::vector<std::uint8_t> out(image.pixels.size() * 4);
-  auto quantize = [](float v) { return std::uint8_t(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f)); };
+namespace {
+
+// Straight-alpha RGBA quantised to 0..max: colour divided by alpha, both clamped to [0, 1].
+template <typename T>
+std::vector<T> toStraightRgba(const Image& image, float max) {
+  std::vector<T> out(image.pixels.size() * 4);
+  auto quantize = [max](float v) { return T(std::lround(std::clamp(v, 0.0f, 1.0f) * max)); };
   for (std::size_t i = 0; i < image.pixels.size(); ++i) {
     glm::vec4 p = image.pixels[i];
     float a = std::clamp(p.a, 0.0f, 1.0f);
@@ -22,6 +26,11 @@ std::vector<std::uint8_t> toRgba8(const Image& image) {
   }
   return out;
 }
+
+}  // namespace
+
+std::vector<std::uint8_t> toRgba8(const Image& image) { return toStraightRgba<std::uint8_t>(image, 255.0f); }
+std::vector<std::uint16_t> toRgba16(const Image& image) { return toStraightRgba<std::uint16_t>(image, 65535.0f); }
 
 double psnr(const std::vector<std::uint8_t>& a, const std::vector<std::uint8_t>& b) {
   VOXRAY_CHECK(a.size() == b.size() && a.size() % 4 == 0);

@@ -20,6 +20,8 @@ struct Image {
 
 // 8-bit RGBA with straight alpha, as a PNG stores it: colour divided by alpha.
 std::vector<std::uint8_t> toRgba8(const Image& image);
+// The same with 16 bits per channel (0..65535), as a 16-bit PNG stores it.
+std::vector<std::uint16_t> toRgba16(const Image& image);
 
 // Peak signal-to-noise ratio in dB of two 8-bit RGBA buffers over the RGB channels
 // (infinity when they are equal).

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <glm/gtc/constants.hpp>
+
 #include "core/error.h"
 #include "core/transfer_function.h"
 
@@ -23,6 +25,9 @@ ResolvedCamera resolveCamera(const Scene& scene, const Volume& volume) {
   double fit_half = std::atan(std::tan(half_fov) * std::min(1.0, aspect));
   double distance = radius / std::sin(fit_half);
   out.position = cam.position.value_or(out.target - glm::dvec3(0, distance, 0));
+  const glm::dvec3 view = out.target - out.position;
+  if (!cam.up && glm::length(view) > 0.0 && glm::length(glm::cross(glm::normalize(view), out.up)) < 1e-9)
+    out.up = glm::dvec3(0, 1, 0);  // the default up (+z) is parallel to a view the user chose along z
   double fit_height = 2.0 * radius / std::min(1.0, aspect);
   out.ortho_height = cam.ortho_height.value_or(fit_height);
   return out;
@@ -36,16 +41,11 @@ RenderParams makeRenderParams(const Scene& scene, const Volume& volume) {
   p.indexFromWorld = glm::mat4(index_from_world);
   p.gradientToWorld = glm::mat4(glm::transpose(glm::dmat3(index_from_world)));
 
-  ResolvedCamera cam = resolveCamera(scene, volume);
+  const ResolvedCamera cam = resolveCamera(scene, volume);
   glm::dvec3 forward = cam.target - cam.position;
   if (glm::length(forward) == 0) throw Error("scene key 'camera.target' equals camera.position; the view has no direction");
   forward = glm::normalize(forward);
   glm::dvec3 right = glm::cross(forward, cam.up);
-  if (glm::length(right) < 1e-9 && !scene.camera.up) {
-    // The default up (+z) is parallel to a view the user chose along z: take +y instead.
-    cam.up = glm::dvec3(0, 1, 0);
-    right = glm::cross(forward, cam.up);
-  }
   if (glm::length(right) < 1e-9)
     throw Error("scene key 'camera.up' is parallel to the view direction; pick another up vector");
   right = glm::normalize(right);
@@ -103,6 +103,27 @@ RenderParams makeRenderParams(const Scene& scene, const Volume& volume) {
   }
   static_assert(int(RenderMode::composite) == kModeComposite && int(RenderMode::isosurface) == kModeIsosurface);
   return p;
+}
+
+
+ResolvedCamera turntableCamera(const ResolvedCamera& start, int frame, int frames) {
+  if (frame % frames == 0) return start;  // exactly the scene's own camera
+  const double angle = 2.0 * glm::pi<double>() * double(frame) / double(frames);
+  const glm::dvec3 axis = glm::normalize(start.up);
+  const glm::dvec3 offset = start.position - start.target;
+  // Rodrigues' rotation of the offset about the axis (right-handed).
+  const glm::dvec3 rotated = offset * std::cos(angle) + glm::cross(axis, offset) * std::sin(angle) +
+                             axis * glm::dot(axis, offset) * (1.0 - std::cos(angle));
+  ResolvedCamera out = start;
+  out.position = start.target + rotated;
+  return out;
+}
+
+void setSceneCamera(Scene& scene, const ResolvedCamera& camera) {
+  scene.camera.position = camera.position;
+  scene.camera.target = camera.target;
+  scene.camera.up = camera.up;
+  scene.camera.ortho_height = camera.ortho_height;
 }
 
 }  // namespace voxray

@@ -48,4 +48,11 @@ struct ResolvedCamera {
 };
 ResolvedCamera resolveCamera(const Scene& scene, const Volume& volume);
 
+// Frame `frame` of a `frames`-frame turntable: the camera orbits its target about the line
+// through the target along `up` (right-handed), 360°/frames apart, starting at `start`
+// (frame 0 is `start` exactly). Target, up and the distance to the target do not change.
+ResolvedCamera turntableCamera(const ResolvedCamera& start, int frame, int frames);
+// Sets the scene's camera keys (position, target, up, ortho height) to `camera`.
+void setSceneCamera(Scene& scene, const ResolvedCamera& camera);
+
 }  // namespace voxray

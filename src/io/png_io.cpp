@@ -4,12 +4,12 @@
 #include <cstdio>
 #include <cstring>
 #include <string>
-#include <unistd.h>
 
 #include <stb_image.h>
 #include <stb_image_write.h>
 
 #include "core/error.h"
+#include "io/image_io.h"
 
 namespace voxray {
 
@@ -29,35 +29,15 @@ Rgba8Image readPng(const std::filesystem::path& path) {
 
 namespace {
 void appendToFile(void* context, void* data, int size) {
-  // A short write sets the stream's error flag, which writePngAtomic checks with ferror.
+  // A short write sets the stream's error flag, which writeStreamAtomic checks with ferror.
   std::fwrite(data, 1, std::size_t(size), static_cast<std::FILE*>(context));
 }
 }  // namespace
 
 void writePngAtomic(const std::filesystem::path& path, int width, int height, const std::vector<std::uint8_t>& rgba) {
-  std::filesystem::path dir = path.parent_path().empty() ? std::filesystem::path(".") : path.parent_path();
-  std::error_code ec;
-  if (!std::filesystem::is_directory(dir, ec)) throw fileError(path.string(), "the output folder does not exist");
-  // Built by appending: GCC 12 warns falsely (-Wrestrict) on "." + string + ... here.
-  std::string tmp_name = ".";
-  tmp_name += path.filename().string();
-  tmp_name += ".tmp";
-  tmp_name += std::to_string(::getpid());
-  std::filesystem::path tmp = dir / tmp_name;
-  std::FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) throw fileError(path.string(), std::string("cannot write: ") + std::strerror(errno));
-  int ok = stbi_write_png_to_func(appendToFile, f, width, height, 4, rgba.data(), width * 4);
-  bool flushed = std::fflush(f) == 0 && !std::ferror(f);
-  bool closed = std::fclose(f) == 0;
-  if (!ok || !flushed || !closed) {
-    std::filesystem::remove(tmp, ec);
-    throw fileError(path.string(), "writing the PNG failed (disk full?)");
-  }
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    throw fileError(path.string(), "cannot move the finished PNG into place: " + ec.message());
-  }
+  writeStreamAtomic(path, "PNG", [&](std::FILE* f) {
+    return stbi_write_png_to_func(appendToFile, f, width, height, 4, rgba.data(), width * 4) != 0;
+  });
 }
 
 }  // namespace voxray
