@@ -22,7 +22,7 @@
 #include "core/volume.h"
 #include "io/compression.h"
 #include "io/load_volume.h"
-#include "io_test_support.h"
+#include "test_support.h"
 
 namespace fs = std::filesystem;
 using namespace voxray;
