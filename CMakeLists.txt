@@ -147,7 +147,8 @@ endif()
 set(PYBIND11_FINDPYTHON ON)
 find_package(Python 3 COMPONENTS Interpreter Development.Module REQUIRED)
 find_package(pybind11 CONFIG REQUIRED)
-pybind11_add_module(voxray_python python/voxray_module.cpp)
+# NO_EXTRAS: no link-time optimisation (a slow, serial link step); the module is a thin front end.
+pybind11_add_module(voxray_python NO_EXTRAS python/voxray_module.cpp)
 set_target_properties(voxray_python PROPERTIES OUTPUT_NAME voxray LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
 target_link_libraries(voxray_python PRIVATE voxray_render)
 add_test(NAME Python.Module COMMAND ${Python_EXECUTABLE} -m unittest -v test_voxray_module

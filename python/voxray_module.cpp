@@ -47,7 +47,12 @@ std::optional<ScalarType> scalarTypeOfDtype(const py::dtype& dtype) {
 }
 
 glm::dvec3 vec3Arg(const py::handle& value, const char* name) {
-  auto v = value.cast<std::vector<double>>();
+  std::vector<double> v;
+  try {
+    v = value.cast<std::vector<double>>();
+  } catch (const py::cast_error&) {
+    throw Error(std::string(name) + ": expected 3 numbers");
+  }
   if (v.size() != 3) throw Error(std::string(name) + ": expected 3 numbers, got " + std::to_string(v.size()));
   return {v[0], v[1], v[2]};
 }
@@ -75,7 +80,12 @@ std::shared_ptr<Volume> volumeFromArray(py::array array, const py::object& spaci
   if (!spacing.is_none()) volume->spacing = vec3Arg(spacing, "spacing");
   if (!origin.is_none()) volume->origin = vec3Arg(origin, "origin");
   if (!direction.is_none()) {
-    auto rows = direction.cast<std::vector<std::vector<double>>>();
+    std::vector<std::vector<double>> rows;
+    try {
+      rows = direction.cast<std::vector<std::vector<double>>>();
+    } catch (const py::cast_error&) {
+      throw Error("direction: expected a 3x3 matrix of numbers");
+    }
     if (rows.size() != 3 || rows[0].size() != 3 || rows[1].size() != 3 || rows[2].size() != 3)
       throw Error("direction: expected a 3x3 matrix (rows; its columns are the index axes)");
     for (int row = 0; row < 3; ++row)
@@ -87,7 +97,9 @@ std::shared_ptr<Volume> volumeFromArray(py::array array, const py::object& spaci
     py::gil_scoped_acquire gil;
     delete static_cast<const py::object*>(p);
   });
-  volume->data = voxray::VoxelStorage::borrow(static_cast<std::byte*>(contiguous.mutable_data()),
+  // The renderers only read the voxels, so a read-only array (np.frombuffer, a memory map)
+  // is borrowed too.
+  volume->data = voxray::VoxelStorage::borrow(static_cast<std::byte*>(const_cast<void*>(contiguous.data())),
                                               std::size_t(contiguous.nbytes()), std::move(keep));
   voxray::computeRange(*volume);
   voxray::validateVolume(*volume);
@@ -97,7 +109,10 @@ std::shared_ptr<Volume> volumeFromArray(py::array array, const py::object& spaci
 std::shared_ptr<Volume> loadPath(const std::filesystem::path& path, const std::optional<std::string>& series) {
   voxray::VolumeDesc desc;
   desc.path = path;
-  if (series) desc.series = *series;
+  if (series) {
+    if (series->empty()) throw Error("series: must be a SeriesInstanceUID (or None for the largest series)");
+    desc.series = *series;
+  }
   py::gil_scoped_release release;
   return std::make_shared<Volume>(voxray::loadVolume(desc));
 }
@@ -118,7 +133,14 @@ json sceneJson(const py::object& scene) {
   });
   for (auto [key, value] : scene.cast<py::dict>()) {
     std::string name = py::str(key);
-    json parsed = json::parse(dumps(value, py::arg("default") = to_list).cast<std::string>());
+    std::string text;
+    try {
+      text = dumps(value, py::arg("default") = to_list, py::arg("allow_nan") = false).cast<std::string>();
+    } catch (py::error_already_set& e) {
+      if (!e.matches(PyExc_ValueError)) throw;
+      throw Error("scene key '" + name + "': NaN and infinite numbers are not allowed");
+    }
+    json parsed = json::parse(text);
     if (name.find('.') == std::string::npos && parsed.is_object() && root.contains(name) && root[name].is_object())
       root[name].update(parsed, /*merge_objects=*/true);
     else
@@ -141,7 +163,9 @@ py::array_t<std::uint8_t> render(const py::object& subject, const py::object& sc
     throw Error("render: expected a voxray.Volume, a numpy array or a path");
   }
   voxray::Scene scene = voxray::sceneFromJson(root, "scene", std::filesystem::current_path());
-  if (threads < 0) throw Error("threads: must be 0 (all) or more");
+  if (threads < 0 || threads > 1024) throw Error("threads: must be from 1 to 1024, or 0 for all (as --threads)");
+  // The caller may have written to a borrowed array since it was wrapped.
+  if (volume && volume->data.borrowed()) voxray::computeRange(*volume);
   voxray::Image image;
   std::vector<std::string> warnings;
   {
@@ -168,6 +192,7 @@ void savePng(const std::filesystem::path& path, const py::array& image) {
       (pixels.shape(2) != 4 && pixels.shape(2) != 3))
     throw Error(path.string() + ": expected a uint8 array of shape (height, width, 4) or (height, width, 3)");
   const int height = int(pixels.shape(0)), width = int(pixels.shape(1)), channels = int(pixels.shape(2));
+  if (width < 1 || height < 1) throw Error(path.string() + ": an image needs at least one pixel");
   std::vector<std::uint8_t> rgba(std::size_t(width) * height * 4, 255);
   const std::uint8_t* src = pixels.data();
   for (std::size_t i = 0; i < std::size_t(width) * height; ++i)

@@ -86,11 +86,13 @@ struct CommandResult {
   std::string out, err;
 };
 
-// Runs `voxray ARGS`, its stdout and stderr caught in files under `scratch`.
-inline CommandResult runVoxray(const std::string& args, const std::filesystem::path& scratch) {
+// Runs `voxray ARGS`, its stdout and stderr caught in files under `scratch`; `env` is put
+// before the command ("NAME='value' ").
+inline CommandResult runVoxray(const std::string& args, const std::filesystem::path& scratch,
+                               const std::string& env = "") {
   const std::filesystem::path out = scratch / "stdout.txt", err = scratch / "stderr.txt";
   const std::string cmd =
-      std::string("'") + VOXRAY_EXE + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
+      env + "'" + VOXRAY_EXE + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
   const int status = std::system(cmd.c_str());
   CommandResult r;
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;

@@ -162,6 +162,23 @@ TEST_F(Cli, FailedRenderKeepsAnExistingOutput) {
   EXPECT_EQ(slurp(png), before);
 }
 
+TEST_F(Cli, PresetsLeavesOutAFileThatIsNotAPresetAndSaysSo) {
+  // $VOXRAY_PRESETS is searched first; a ParaView map there is no voxray preset.
+  write("mine.json", R"({"description": "mine", "tf": {"type": "points"}})");
+  std::string other = write("pvmap.json", R"([{"Name": "a", "RGBPoints": [0, 0, 0, 0]}, {"Name": "b", "RGBPoints": [1, 1, 1, 1]}])");
+  CommandResult r = ::voxray::test::runVoxray("presets", dir_, "VOXRAY_PRESETS='" + dir_.string() + "' ");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("mine "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("ct-bone "), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("pvmap"), std::string::npos) << r.out;
+  EXPECT_EQ(r.err, "voxray: warning: " + other + ": not a voxray preset (an object with a 'tf' key); preset 'pvmap' left out\n");
+}
+
+TEST_F(Cli, HugeTfSpanIsOneErrorNotACrash) {
+  expectFailure("render '" + kSample + "' -o '" + (dir_ / "out.png").string() + "' --set tf.window=1e308 --set tf.level=0",
+                1, "beyond what the renderers hold");
+}
+
 TEST_F(Cli, PresetsListsEveryShippedPresetFile) {
   CommandResult text = voxray("presets");
   CommandResult js = voxray("presets --json");

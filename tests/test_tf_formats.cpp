@@ -191,6 +191,13 @@ TEST_F(TfFiles, BadInputGivesOneClearErrorNamingTheFile) {
     EXPECT_NE(e.find(needle), std::string::npos) << e;
   };
   expectError(dir_ / "missing.json", "no such file");
+  expectError(dir_, "is not a file");
+  expectError(write("huge.xml", R"(<VolumeProperties><VolumeProperty name="A"
+    colorTransfer="1e30 0 0 0 0" scalarOpacity="2 0 0"/></VolumeProperties>)"), "says 1e+30 values but holds 4");
+  expectError(write("unnamed.json", R"([{"RGBPoints": [0, 0, 0, 0]}, {"RGBPoints": [1, 1, 1, 1]}])"),
+              "transfer function 1 of 2 has no name");
+  expectError(write("twins.json", R"([{"Name": "a", "RGBPoints": [0, 0, 0, 0]}, {"Name": "a", "RGBPoints": [1, 1, 1, 1]}])"),
+              "two transfer functions named 'a'");
   expectError(write("bad.json", "[{\"RGBPoints\": [0, 1, 1,"), "invalid JSON");
   expectError(write("short.1dt", "4\n0 0 0 0\n1 1 1 1\n"), "says 4 entries but ends after 2");
   expectError(write("nan.1dt", "2\n0 0 0 0\nnan 1 1 1\n"), "not a finite number");
@@ -253,6 +260,28 @@ TEST_F(TfFiles, WritersSampleBandsAndKeepThe1dtTable) {
       EXPECT_NEAR(c.tf.opacity_points[i][1], want.a, 1e-7) << name << " " << i;
     }
   }
+}
+
+TEST(WindowLevel, ASpanBeyondFloatsIsAnErrorNotACrash) {
+  // The table's span is held in 32-bit floats: a window of 1e308 (or a float64 volume's
+  // range of +-1e308) once made every lookup NaN and the occupancy index wild.
+  TransferFunctionDesc tf;
+  tf.window = 1e308;
+  tf.level = 0;
+  try {
+    bakeTransferFunction(tf, glm::dvec2(0, 255));
+    ADD_FAILURE() << "no error for a window of 1e308";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("tf.window"), std::string::npos) << e.what();
+  }
+  try {
+    bakeTransferFunction(TransferFunctionDesc{}, glm::dvec2(-1e308, 1e308));
+    ADD_FAILURE() << "no error for a data range of +-1e308";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("the data range"), std::string::npos) << e.what();
+  }
+  tf.window = 3e38;  // still a float span
+  EXPECT_NO_THROW(bakeTransferFunction(tf, glm::dvec2(0, 255)));
 }
 
 TEST(WindowLevel, ARampCoversExactlyTheWindow) {

@@ -46,7 +46,9 @@ void resolveWithWarnings(TransferFunctionDesc& tf) {
 int runPresets(bool as_json) {
   json list = json::array();
   std::size_t width = 0;
-  std::vector<PresetInfo> presets = listPresets();
+  std::vector<std::string> skipped;
+  std::vector<PresetInfo> presets = listPresets(&skipped);
+  printWarnings(skipped);
   for (const auto& p : presets) {
     list.push_back({{"name", p.name}, {"description", p.description}, {"file", p.file.string()}});
     width = std::max(width, p.name.size());

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <string>
 
 #include "core/error.h"
 
@@ -84,6 +86,16 @@ TransferTable bakeTransferFunction(const TransferFunctionDesc& windowed, glm::dv
   table.lo = float(range[0]);
   table.hi = float(range[1]);
   table.scale = float(double(TransferTable::kSize - 1) / (range[1] - range[0]));
+  // Both renderers hold the table's span in 32-bit floats; a span beyond them (a window of
+  // 1e308, a float64 volume holding +-1e308) would make every lookup NaN.
+  if (!(std::isfinite(table.lo) && std::isfinite(table.hi) && std::isfinite(table.scale) && table.scale > 0.0f)) {
+    char text[160];
+    std::snprintf(text, sizeof text, "[%g, %g]", range[0], range[1]);
+    throw Error(std::string("transfer function range ") + text +
+                (tf.range || windowed.window ? " (tf.range or tf.window/tf.level)" : " (the data range)") +
+                " is beyond what the renderers hold (32-bit floats, |value| < 3.4e38); set a narrower tf.range "
+                "or tf.window/tf.level");
+  }
   table.rgba.resize(TransferTable::kSize);
 
   switch (tf.type) {

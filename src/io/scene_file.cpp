@@ -99,11 +99,18 @@ std::filesystem::path findPreset(const std::string& name) {
 
 }  // namespace
 
-std::vector<PresetInfo> listPresets() {
+std::vector<PresetInfo> listPresets(std::vector<std::string>* skipped) {
   std::vector<PresetInfo> out;
   for (const auto& name : presetNames()) {
     std::filesystem::path file = findPreset(name);
-    out.push_back({name, readTransferFunctionFile(file, "").description, file});
+    try {
+      // The same test as tf.preset makes, so that every listed preset can be used.
+      if (transferFunctionFormat(file) != TfFormat::voxray)
+        throw fileError(file.string(), "not a voxray preset (an object with a 'tf' key)");
+      out.push_back({name, readTransferFunctionFile(file, "").description, file});
+    } catch (const Error& e) {
+      if (skipped) skipped->push_back(std::string(e.what()) + "; preset '" + name + "' left out");
+    }
   }
   return out;
 }

@@ -26,9 +26,9 @@ struct PresetInfo {
   std::string name, description;
   std::filesystem::path file;
 };
-// Every preset presetNames() finds, with its file and "description". Throws Error naming
-// a preset file that does not read.
-std::vector<PresetInfo> listPresets();
+// Every preset presetNames() finds, with its file and "description". A file that does not
+// read as a voxray preset is left out, with a line naming it added to `skipped`.
+std::vector<PresetInfo> listPresets(std::vector<std::string>* skipped = nullptr);
 
 // Replaces a `preset` or `file` TF by the file's contents (a range, unit distance or
 // window/level given in the scene overrides the file's) and reads a LUT image into

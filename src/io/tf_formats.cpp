@@ -114,6 +114,13 @@ std::string joinNames(const std::vector<std::string>& names) {
 // Picks the entry called `name` (or the only one) from `names`; the error lists them.
 std::size_t pickByName(const TfBuilder& b, const std::vector<std::string>& names, const std::string& name) {
   if (names.empty()) b.fail("holds no transfer function");
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    if (names.size() > 1 && names[i].empty())
+      b.fail("transfer function " + std::to_string(i + 1) + " of " + std::to_string(names.size()) +
+             " has no name, so tf.name cannot pick it");
+    for (std::size_t j = 0; j < i; ++j)
+      if (names[j] == names[i]) b.fail("holds two transfer functions named '" + names[i] + "'");
+  }
   if (name.empty()) {
     if (names.size() == 1) return 0;
     b.fail("holds " + std::to_string(names.size()) + " transfer functions; choose one with tf.name: " + joinNames(names));
@@ -298,9 +305,11 @@ std::vector<double> slicerList(const TfBuilder& b, const pugi::xml_node& node, c
   }
   if (v.empty()) b.fail(where + " is missing or empty");
   double n = v.front();
-  if (n != std::floor(n) || n < 0 || std::size_t(n) != v.size() - 1)
-    b.fail(where + " says " + std::to_string(long(n)) + " values but holds " +
-           std::to_string(v.size() - 1));
+  if (n != std::floor(n) || n < 0 || n != double(v.size() - 1)) {
+    char count[32];
+    std::snprintf(count, sizeof count, "%g", n);  // not cast: 1e30 has no integer type
+    b.fail(where + " says " + count + " values but holds " + std::to_string(v.size() - 1));
+  }
   if ((v.size() - 1) % group != 0 || v.size() == 1)
     b.fail(where + " must hold groups of " + std::to_string(group) + " values, got " + std::to_string(v.size() - 1));
   v.erase(v.begin());
@@ -468,7 +477,8 @@ TfFormat transferFunctionFormat(const std::filesystem::path& file) {
 TfFileContents readTransferFunctionFile(const std::filesystem::path& file, const std::string& name,
                                         std::optional<glm::dvec2> range) {
   std::error_code ec;
-  if (!std::filesystem::is_regular_file(file, ec)) throw fileError(file.string(), "no such file");
+  if (!std::filesystem::is_regular_file(file, ec))
+    throw fileError(file.string(), std::filesystem::exists(file, ec) ? "is not a file" : "no such file");
   TfFormat format = transferFunctionFormat(file);
   if (!name.empty() && (format == TfFormat::voxray || format == TfFormat::slicer_json || format == TfFormat::imagevis_1dt))
     throw fileError(file.string(), "tf.name '" + name + "' given, but this kind of file holds one transfer function");

@@ -284,13 +284,10 @@ void drawTransferFunctionEditor(TransferFunctionDesc& tf, const Session& session
   ImGui::SameLine();
   ImGui::SetNextItemWidth(150);
   if (ImGui::BeginCombo("preset", tf.type == TfType::preset ? tf.preset.c_str() : "(choose)")) {
-    // Read only while the list is open; a preset that does not read shows its error.
-    std::vector<PresetInfo> presets;
-    try {
-      presets = listPresets();
-    } catch (const Error& e) {
-      ImGui::TextColored(ImVec4(1.0f, 0.4f, 0.35f, 1.0f), "%s", e.what());
-    }
+    // Read only while the list is open; a preset file that does not read shows its error.
+    std::vector<std::string> skipped;
+    std::vector<PresetInfo> presets = listPresets(&skipped);
+    for (const std::string& line : skipped) ImGui::TextColored(ImVec4(1.0f, 0.4f, 0.35f, 1.0f), "%s", line.c_str());
     for (const auto& p : presets) {
       if (ImGui::Selectable(p.name.c_str(), tf.type == TfType::preset && tf.preset == p.name)) {
         tf.type = TfType::preset;

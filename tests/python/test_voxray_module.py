@@ -65,6 +65,8 @@ class LoadTest(unittest.TestCase):
         info = json.loads(cli("info", folder, "--json").stdout)
         np.testing.assert_allclose(volume.spacing, info["spacing"])
         np.testing.assert_allclose(volume.direction, info["direction"])
+        with self.assertRaises(voxray.Error):
+            voxray.load(folder, series="")
         with self.assertRaises(voxray.Error) as caught:
             voxray.load(folder, series="1.2.3")
         self.assertIn(info["series"][0]["uid"], str(caught.exception))
@@ -105,6 +107,23 @@ class WrapTest(unittest.TestCase):
         self.assertEqual(volume.type, "uint16")
         np.testing.assert_array_equal(volume.array, swapped)
 
+    def test_read_only_arrays_are_borrowed_too(self):
+        array = np.arange(27, dtype=np.uint8).reshape(3, 3, 3)
+        array.flags.writeable = False
+        volume = voxray.Volume(array)
+        self.assertTrue(volume.borrowed)
+        self.assertTrue(np.shares_memory(volume.array, array))
+        frozen = np.frombuffer(bytes(range(8)), dtype=np.uint8).reshape(2, 2, 2)
+        self.assertEqual(voxray.Volume(frozen).range, (0.0, 7.0))
+
+    def test_writes_to_a_borrowed_array_show_in_the_next_render(self):
+        array = np.zeros((16, 16, 16), dtype=np.float32)
+        volume = voxray.Volume(array)
+        array[:] = np.random.default_rng(1).random(array.shape, dtype=np.float32)
+        scene = {"image.width": 32, "image.height": 32, "render.mode": "mip"}
+        np.testing.assert_array_equal(voxray.render(volume, scene), voxray.render(array.copy(), scene))
+        self.assertGreater(volume.range[1], 0.9)
+
     def test_bad_arrays_raise(self):
         for bad, words in [(np.zeros((4, 4)), "3D array"), (np.zeros((2, 2, 2), dtype=np.complex64), "unsupported dtype"),
                            (np.zeros((2, 2, 2), dtype=np.int64), "unsupported dtype")]:
@@ -113,6 +132,9 @@ class WrapTest(unittest.TestCase):
             self.assertIn(words, str(caught.exception))
         with self.assertRaises(voxray.Error):
             voxray.Volume(np.zeros((2, 2, 2), np.uint8), spacing=(1, 0, 1))
+        with self.assertRaises(voxray.Error) as caught:
+            voxray.Volume(np.zeros((2, 2, 2), np.uint8), spacing="abc")
+        self.assertIn("spacing", str(caught.exception))
 
 
 class RenderTest(unittest.TestCase):
@@ -177,6 +199,20 @@ class RenderTest(unittest.TestCase):
         self.assertIn("render.mode", str(caught.exception))
         with self.assertRaises(voxray.Error):
             voxray.render(block, renderer="vulkan")
+        for bad in ({"render.step": float("nan")}, {"tf": {"window": float("inf"), "level": 0}},
+                    {"tf.opacity_points": [[0, np.float32("nan")]]}):
+            with self.assertRaises(voxray.Error) as caught:
+                voxray.render(block, bad)
+            self.assertIn("NaN and infinite", str(caught.exception))
+            self.assertIn(next(iter(bad)), str(caught.exception))
+        with self.assertRaises(voxray.Error) as caught:
+            voxray.render(block, {"tf.window": 1e308, "tf.level": 0})
+        self.assertIn("beyond what the renderers hold", str(caught.exception))
+        for threads in (-1, 1025, 100000):
+            with self.assertRaises(voxray.Error):
+                voxray.render(block, {"image.width": 8, "image.height": 8}, threads=threads)
+        with self.assertRaises(voxray.Error):
+            voxray.save_png(os.path.join(tempfile.gettempdir(), "x.png"), np.zeros((0, 5, 4), np.uint8))
         with self.assertRaises(voxray.Error):
             voxray.render(None, {})
         with self.assertRaises(voxray.Error):
