@@ -15,6 +15,7 @@
 #include <cstring>
 #include <limits>
 #include <numbers>
+#include <random>
 
 #include <nlohmann/json.hpp>
 
@@ -477,7 +478,7 @@ TEST(DicomBadInput, NoDicomUnreadableFileAndMemoryBudget) {
 
   writeSeries(garbage, plainName);
   std::ofstream(garbage / "broken.dcm") << std::string(300, 'x');
-  expectLoadError([&] { loadVolume(garbage); }, garbage / "broken.dcm", "GDCM cannot read");
+  expectLoadError([&] { loadVolume(garbage); }, garbage / "broken.dcm", "truncated header");
 
   // A header that asks for 65535 x 65535 x 100000 int16 voxels is refused before allocating.
   gdcm::SmartPointer<gdcm::File> f = readFile(kDaikon / "brain_002.dcm");
@@ -545,6 +546,196 @@ TEST(DicomCli, InfoListsBothSeriesAndSetPicksOne) {
   ASSERT_EQ(parsed["series"].size(), 2u);
   EXPECT_FALSE(parsed["series"][0]["loaded"].get<bool>());
   EXPECT_TRUE(parsed["series"][1]["loaded"].get<bool>());
+}
+
+// ---------------------------------------------------------------- broken files (checkStructure)
+
+// Writes `bytes` to `path`.
+void writeBytes(const fs::path& path, const std::string& bytes) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(bytes.data(), std::streamsize(bytes.size()));
+}
+
+// Loads `path` in this process: it must load or throw voxray::Error. GDCM aborts (its
+// asserts are compiled in) on many broken headers, which would kill the test binary.
+// Returns whether it loaded.
+bool loadsOrThrows(const fs::path& path, std::string* message = nullptr) {
+  try {
+    loadVolume(path);
+    return true;
+  } catch (const Error& e) {
+    if (message) *message = e.what();
+    return false;
+  }
+}
+
+TEST(DicomCorrupt, EveryTruncationLoadsOrThrowsAndNeverAborts) {
+  SKIP_WITHOUT_SHARED_DATA();
+  TempDir dir;
+  const std::string whole = voxray::test::slurp(kDaikon / "brain_002.dcm");
+  std::vector<std::size_t> lengths;
+  for (std::size_t n = 0; n < 2048; n += 7) lengths.push_back(n);
+  for (std::size_t n = 132; n < 1900; n += 4) lengths.push_back(n);  // the reviewer's sweep
+  for (std::size_t n = 2048; n < whole.size(); n += 997) lengths.push_back(n);
+  lengths.push_back(whole.size() - 1);
+  const fs::path cut = dir / "cut.dcm";
+  for (std::size_t n : lengths) {
+    writeBytes(cut, whole.substr(0, n));
+    std::string message;
+    ::testing::internal::CaptureStderr();
+    const bool loaded = loadsOrThrows(cut, &message);
+    const std::string noise = ::testing::internal::GetCapturedStderr();
+    EXPECT_FALSE(loaded) << "a file cut to " << n << " of " << whole.size() << " bytes loaded";
+    EXPECT_NE(message.find(cut.string()), std::string::npos) << n << ": " << message;
+    EXPECT_EQ(message.find('\n'), std::string::npos) << n << ": " << message;
+    EXPECT_TRUE(noise.empty()) << n << ": " << noise;
+  }
+  writeBytes(cut, whole);
+  EXPECT_TRUE(loadsOrThrows(cut));
+  writeBytes(cut, whole.substr(0, 200));
+  expectLoadError([&] { loadVolume(cut); }, cut, "truncated header: element (");
+}
+
+TEST(DicomCorrupt, RandomByteFlipsInTheHeaderLoadOrThrowAndNeverAbort) {
+  SKIP_WITHOUT_SHARED_DATA();
+  TempDir dir;
+  const std::string whole = voxray::test::slurp(kDaikon / "brain_002.dcm");
+  std::mt19937 random(20261212);
+  const fs::path flipped = dir / "flipped.dcm";
+  int loaded = 0, refused = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    std::string bytes = whole;
+    const int flips = 1 + int(random() % 4);
+    for (int f = 0; f < flips; ++f) bytes[random() % 2048] ^= char(1 + random() % 255);
+    writeBytes(flipped, bytes);
+    ::testing::internal::CaptureStderr();
+    (loadsOrThrows(flipped) ? loaded : refused)++;
+    ::testing::internal::GetCapturedStderr();
+  }
+  EXPECT_EQ(loaded + refused, 400);
+  EXPECT_GT(refused, 0);
+}
+
+TEST(DicomCli, TruncatedHeaderIsOneErrorLineAndExitOne) {
+  SKIP_WITHOUT_SHARED_DATA();
+  TempDir dir;
+  const fs::path cut = dir / "t.dcm";
+  writeBytes(cut, voxray::test::slurp(kDaikon / "brain_002.dcm").substr(0, 200));
+  const voxray::test::CommandResult info = voxray::test::runVoxray("info '" + cut.string() + "'", dir.path());
+  EXPECT_EQ(info.exit_code, 1) << info.err;
+  EXPECT_EQ(std::count(info.err.begin(), info.err.end(), '\n'), 1) << info.err;
+  EXPECT_NE(info.err.find(cut.string() + ": truncated header"), std::string::npos) << info.err;
+}
+
+TEST(DicomBadInput, TruncatedPixelDataIsRefused) {
+  SKIP_WITHOUT_SHARED_DATA();
+  TempDir dir;
+  const std::string whole = voxray::test::slurp(kDaikon / "brain_002.dcm");
+  const fs::path cut = dir / "p.dcm";
+  writeBytes(cut, whole.substr(0, 50000));
+  expectLoadError([&] { loadVolume(cut); }, cut, "pixel data truncated (holds ");
+  expectLoadError([&] { loadVolume(cut); }, cut, "needs 131072)");
+  const voxray::test::CommandResult info = voxray::test::runVoxray("info '" + cut.string() + "'", dir.path());
+  EXPECT_EQ(info.exit_code, 1) << info.out;
+
+  // One slice of a series cut short.
+  const fs::path series = dir / "series";
+  fs::create_directories(series);
+  writeSeries(series, plainName);
+  fs::resize_file(series / plainName(7), 60000);
+  expectLoadError([&] { loadVolume(series); }, series / plainName(7), "pixel data truncated");
+
+  // Encapsulated (RLE): a fragment cut short.
+  gdcm::ImageReader reader;
+  reader.SetFileName((series / plainName(3)).string().c_str());
+  ASSERT_TRUE(reader.Read());
+  gdcm::ImageChangeTransferSyntax change;
+  change.SetTransferSyntax(gdcm::TransferSyntax::RLELossless);
+  change.SetInput(reader.GetImage());
+  ASSERT_TRUE(change.Change());
+  gdcm::ImageWriter writer;
+  writer.SetFile(reader.GetFile());
+  writer.SetImage(change.GetOutput());
+  const fs::path rle = dir / "rle.dcm";
+  writer.SetFileName(rle.string().c_str());
+  ASSERT_TRUE(writer.Write());
+  EXPECT_TRUE(loadsOrThrows(rle));
+  fs::resize_file(rle, fs::file_size(rle) - 100);
+  expectLoadError([&] { loadVolume(rle); }, rle, "pixel data truncated");
+}
+
+TEST(DicomBadInput, BrokenFileIsNamedNotSkipped) {
+  SKIP_WITHOUT_SHARED_DATA();
+  TempDir dir;
+  const fs::path series = dir / "series";
+  fs::create_directories(series);
+  writeSeries(series, plainName);
+  // A header cut short at the end of the series, and in the middle.
+  fs::resize_file(series / plainName(19), 1000);
+  expectLoadError([&] { loadVolume(series); }, series / plainName(19), "truncated header");
+  writeSeries(series, [](int k) { return k == 19 ? plainName(k) : std::string(); });
+  fs::resize_file(series / plainName(5), 1000);
+  expectLoadError([&] { loadVolume(series); }, series / plainName(5), "truncated header");
+
+  // A single file: the file's error, not a folder's.
+  const std::string whole = voxray::test::slurp(kDaikon / "brain_002.dcm");
+  const fs::path cut = dir / "cut.dcm";
+  for (std::size_t n : {std::size_t(1000), std::size_t(1660)}) {
+    writeBytes(cut, whole.substr(0, n));
+    std::string message;
+    EXPECT_FALSE(loadsOrThrows(cut, &message));
+    EXPECT_NE(message.find(cut.string() + ": truncated header"), std::string::npos) << n << ": " << message;
+  }
+
+  // A valid DICOM file without Pixel Data (a report, say) is skipped in a folder.
+  writeSeries(series, [](int k) { return k == 5 ? plainName(k) : std::string(); });
+  gdcm::SmartPointer<gdcm::File> report = readFile(kDaikon / "brain_002.dcm");
+  gdcm::DataSet& ds = report->GetDataSet();
+  std::vector<gdcm::Tag> drop;
+  for (const gdcm::DataElement& de : ds.GetDES())
+    if (de.GetTag().GetGroup() == 0x0028 || de.GetTag().GetGroup() == 0x7fe0 || de.GetTag() == gdcm::Tag(0x0020, 0x0032) ||
+        de.GetTag() == gdcm::Tag(0x0020, 0x0037))
+      drop.push_back(de.GetTag());
+  for (const gdcm::Tag& t : drop) ds.Remove(t);
+  writeFile(report, series / "report.dcm");
+  EXPECT_EQ(loadVolume(series).dims, (std::array<std::int64_t, 3>{256, 256, 20}));
+  expectLoadError([&] { loadVolume(series / "report.dcm"); }, series / "report.dcm", "without an image");
+}
+
+TEST(DicomBadInput, UnevenPitchAndShearAreRefused) {
+  SKIP_WITHOUT_SHARED_DATA();
+  TempDir dir;
+  glm::dvec3 row;
+  const glm::dvec3 normal = daikonNormal(&row);
+  const std::vector<Slice> slices = daikonSlices();
+  auto moved = [&](const fs::path& out, glm::dvec3 by) {
+    fs::create_directories(out);
+    writeSeries(out, plainName, [&](int k, gdcm::DataSet& ds) {
+      if (k != 10) return;
+      const glm::dvec3 p = slices[k].position + by;
+      char ipp[96];
+      std::snprintf(ipp, sizeof ipp, "%.6f\\%.6f\\%.6f", p.x, p.y, p.z);
+      setText(ds, gdcm::Tag(0x0020, 0x0032), gdcm::VR::DS, ipp);
+    });
+  };
+  moved(dir / "uneven", 3.0 * normal);
+  expectLoadError([&] { loadVolume(dir / "uneven"); }, dir / "uneven", "uneven slice spacing");
+  expectLoadError([&] { loadVolume(dir / "uneven"); }, dir / "uneven", plainName(10));
+  moved(dir / "shear", 2.0 * glm::normalize(row));
+  expectLoadError([&] { loadVolume(dir / "shear"); }, dir / "shear", "do not run along the slice normal");
+  moved(dir / "fine", 0.05 * normal);  // within the tolerance
+  EXPECT_EQ(loadVolume(dir / "fine").dims[2], 20);
+}
+
+TEST(DicomSeries, LoadErrorNamesTheFailingSeriesAndTheOthers) {
+  SKIP_WITHOUT_SHARED_DATA();
+  TempDir dir;
+  writeTwoSeries(dir.path());
+  fs::remove(dir / plainName(10));
+  expectLoadError([&] { loadVolume(dir.path()); }, dir.path(), "missing slice");
+  expectLoadError([&] { loadVolume(dir.path()); }, dir.path(), "series '0.0.0.0.3.8811.2.20010413115754.12432'");
+  expectLoadError([&] { loadVolume(dir.path()); }, dir.path(), kCopyUid);
+  expectLoadError([&] { loadVolume(dir.path()); }, dir.path(), "volume.series picks another");
 }
 
 }  // namespace
