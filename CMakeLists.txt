@@ -1,6 +1,13 @@
 cmake_minimum_required(VERSION 3.25)
 project(voxray VERSION 0.1.0 LANGUAGES C CXX)
 
+# VOXRAY_FUZZ builds only the libFuzzer harnesses of fuzz/ (clang; no GL, viewer or Python).
+option(VOXRAY_FUZZ "Build only the libFuzzer harnesses in fuzz/ (needs CMAKE_CXX_COMPILER=clang++)" OFF)
+if(VOXRAY_FUZZ)
+  add_subdirectory(fuzz)
+  return()
+endif()
+
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
@@ -10,24 +17,9 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 add_compile_options(-Wall -Wextra)
 
-find_package(glm REQUIRED)
 find_package(TBB REQUIRED)
-find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
-find_package(ZLIB REQUIRED)
-find_package(pugixml REQUIRED)
-# Debian's NIFTIConfig.cmake names /usr/lib/libznz.so.* paths that the package does not
-# install, so the nifti2 library is located directly.
-find_path(NIFTI_INCLUDE_DIR nifti2_io.h PATH_SUFFIXES nifti REQUIRED)
-find_library(NIFTI2_LIBRARY nifti2 REQUIRED)
-find_library(ZNZ_LIBRARY znz REQUIRED)
-# Debian's TeemConfig.cmake points at the package's build folder; locate teem directly.
-find_path(TEEM_INCLUDE_DIR teem/nrrd.h REQUIRED)
-find_library(TEEM_LIBRARY teem REQUIRED)
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
-# Debian's GDCMConfig.cmake defines imported targets (gdcmMSFF: images and codecs).
-find_package(GDCM REQUIRED)
+include(cmake/IoDependencies.cmake)
 
 # The blue-noise table is computed at build time (see src/core/blue_noise_generator.cpp).
 add_executable(voxray_blue_noise_generator src/core/blue_noise_generator.cpp)
