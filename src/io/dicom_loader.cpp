@@ -144,13 +144,132 @@ glm::dvec3 sliceNormal(const std::vector<double>& iop) {
   return glm::normalize(glm::cross(glm::dvec3(iop[0], iop[1], iop[2]), glm::dvec3(iop[3], iop[4], iop[5])));
 }
 
+// GDCM allocates (and zero-fills) the length an element declares before it reads the
+// value, so a 1 KB file declaring a 4 GB element would cost 4 GB of memory (found by
+// fuzz/fuzz_dicom). This walks the element headers up to the Pixel Data, seeking over the
+// values, and refuses a defined length that runs past the end of the file. Hand-written
+// because GDCM offers no such check; it only refuses, and stops quietly (leaving the rest to
+// GDCM) at the Pixel Data and at a deflated data set.
+std::string hex4(std::uint16_t value) {
+  char text[8];
+  std::snprintf(text, sizeof text, "%04x", unsigned(value));
+  return text;
+}
+
+void checkElementLengths(const fs::path& file) {
+  const std::uint64_t size = io::fileSize(file);
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw fileError(file.string(), "cannot open for reading");
+  std::uint64_t pos = 0;
+  std::uint8_t magic[4] = {};
+  if (size >= 132 && in.seekg(128) && in.read(reinterpret_cast<char*>(magic), 4) && std::memcmp(magic, "DICM", 4) == 0)
+    pos = 132;
+  // The meta group (0002) is explicit VR little endian; the data set as its transfer syntax says.
+  bool inMeta = true, explicitVr = true, bigEndian = false;
+  std::string transferSyntax;
+  auto u16 = [&](const std::uint8_t* b) { return bigEndian ? std::uint16_t(b[0] << 8 | b[1]) : std::uint16_t(b[1] << 8 | b[0]); };
+  auto u32 = [&](const std::uint8_t* b) {
+    return bigEndian ? std::uint32_t(b[0]) << 24 | std::uint32_t(b[1]) << 16 | std::uint32_t(b[2]) << 8 | b[3]
+                     : std::uint32_t(b[3]) << 24 | std::uint32_t(b[2]) << 16 | std::uint32_t(b[1]) << 8 | b[0];
+  };
+  auto requireWithin = [&](std::uint16_t group, std::uint16_t element, std::uint64_t length, std::uint64_t left) {
+    if (length > left)
+      throw fileError(file.string(), "GDCM cannot read it as DICOM safely: element (" + hex4(group) + "," +
+                                         hex4(element) + ") declares " + std::to_string(length) + " bytes but only " +
+                                         std::to_string(left) + " follow it in the file (corrupt, or not DICOM)");
+  };
+  // GDCM asserts (aborting the process) on a file that ends inside an element header,
+  // e.g. two bytes after "DICM" (found by fuzz/fuzz_metaimage, whose .mha had "DICM" at 128).
+  auto truncated = [&] {
+    throw fileError(file.string(), "truncated: the file ends inside a DICOM element header at byte " +
+                                       std::to_string(pos));
+  };
+  if (pos == size) truncated();
+  while (pos < size) {
+    std::uint8_t b[12];
+    if (pos + 8 > size) truncated();
+    in.clear();
+    in.seekg(std::streamoff(pos));
+    if (!in.read(reinterpret_cast<char*>(b), 8)) return;
+    const bool meta = b[0] == 0x02 && b[1] == 0x00;  // group 0002, read as little endian
+    if (inMeta && !meta) {
+      inMeta = false;
+      while (!transferSyntax.empty() && (transferSyntax.back() == '\0' || transferSyntax.back() == ' '))
+        transferSyntax.pop_back();
+      if (transferSyntax == "1.2.840.10008.1.2.1.99") return;  // deflated: GDCM inflates it
+      explicitVr = transferSyntax != "1.2.840.10008.1.2";
+      bigEndian = transferSyntax == "1.2.840.10008.1.2.2";
+      if (pos == 0 && size >= 6) explicitVr = std::isupper(b[4]) && std::isupper(b[5]);  // no meta group: guess
+    }
+    const std::uint16_t group = u16(b), element = u16(b + 2);
+    std::uint64_t header = 8, length = 0;
+    bool container = false;  // an item, a sequence: its content is walked, not skipped
+    if (group == 0xfffe) {
+      length = u32(b + 4);
+      container = element == 0xe000;
+    } else if (!explicitVr) {
+      length = u32(b + 4);
+    } else {
+      const std::string vr{char(b[4]), char(b[5])};
+      static const char* const kShortVrs[] = {"AE", "AS", "AT", "CS", "DA", "DS", "DT", "FL", "FD", "IS", "LO",
+                                              "LT", "PN", "SH", "SL", "SS", "ST", "TM", "UI", "UL", "US"};
+      if (std::find(std::begin(kShortVrs), std::end(kShortVrs), vr) != std::end(kShortVrs)) {
+        length = u16(b + 6);
+      } else {
+        // OB, OW, SQ, UN, UT...: 2 reserved bytes and a 32-bit length.
+        if (pos + 12 > size) truncated();
+        if (!in.read(reinterpret_cast<char*>(b + 8), 4)) return;
+        header = 12;
+        length = u32(b + 8);
+        container = vr == "SQ";
+        static const char* const kLongVrs[] = {"OB", "OD", "OF", "OL", "OV", "OW", "SQ", "SV", "UC", "UN", "UR", "UT", "UV"};
+        if (std::find(std::begin(kLongVrs), std::end(kLongVrs), vr) == std::end(kLongVrs)) {
+          // Not a VR: GDCM reads either the long form or (switching to implicit VR for that
+          // element) a 32-bit length right after the tag. Both readings must fit; the walk goes
+          // on as GDCM's mixed reader does: implicit here, explicit where the next VR is valid.
+          if (length != 0xffffffffu) requireWithin(group, element, length, size - pos - 12);
+          header = 8;
+          length = u32(b + 4);
+          container = length == 0xffffffffu;
+        }
+      }
+    }
+    if (!explicitVr && group != 0xfffe && length == 0xffffffffu) container = true;  // implicit VR SQ
+    pos += header;
+    if (length == 0xffffffffu) {  // undefined length: the content follows as elements
+      if (group == 0x7fe0 && element == 0x0010) return;
+      continue;
+    }
+    requireWithin(group, element, length, size - pos);
+    if (meta && element == 0x0010 && length <= 64) {  // TransferSyntaxUID
+      transferSyntax.assign(std::size_t(length), '\0');
+      if (!in.read(transferSyntax.data(), std::streamsize(length))) return;
+    }
+    if (group == 0x7fe0 && element == 0x0010) return;
+    if (!container) pos += length;
+  }
+}
+
 // Reads the header of `file` up to its Pixel Data (whatever trails after it is never read).
 Header readHeader(const fs::path& file) {
+  checkElementLengths(file);
   gdcm::Reader reader;
   reader.SetFileName(file.string().c_str());
   if (!reader.ReadUpToTag(kPixelData, {kPixelData}))
     throw fileError(file.string(), "GDCM cannot read it as DICOM (not a DICOM file, or corrupt)");
   const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
+  // GDCM's image reader asserts (aborting the process) when a geometry element GDCM reads
+  // as decimal strings carries another VR, e.g. PixelSpacing written as IS (found by
+  // fuzz/fuzz_dicom); such a file is refused here instead.
+  for (const gdcm::Tag tag : {gdcm::Tag(0x0028, 0x0030), gdcm::Tag(0x0018, 0x1164), gdcm::Tag(0x0018, 0x2010),
+                              gdcm::Tag(0x0018, 0x0088), gdcm::Tag(0x0018, 0x0050), gdcm::Tag(0x0020, 0x0032),
+                              gdcm::Tag(0x0020, 0x0037), gdcm::Tag(0x0028, 0x1052), gdcm::Tag(0x0028, 0x1053)}) {
+    if (!ds.FindDataElement(tag)) continue;
+    const gdcm::VR vr = ds.GetDataElement(tag).GetVR();
+    if (vr != gdcm::VR::DS && vr != gdcm::VR::INVALID && vr != gdcm::VR::UN)
+      throw fileError(file.string(), "corrupt: element (" + hex4(tag.GetGroup()) + "," + hex4(tag.GetElement()) +
+                                         ") has VR " + gdcm::VR::GetVRString(vr) + ", not DS");
+  }
   Header h;
   h.file = file;
   h.seriesUid = text(ds, gdcm::Tag(0x0020, 0x000e));
