@@ -456,6 +456,13 @@ glm::dvec3 sliceNormal(const std::vector<double>& iop) {
   return glm::normalize(glm::cross(glm::dvec3(iop[0], iop[1], iop[2]), glm::dvec3(iop[3], iop[4], iop[5])));
 }
 
+std::string hex4(std::uint16_t value) {
+  char text[8];
+  std::snprintf(text, sizeof text, "%04x", unsigned(value));
+  return text;
+}
+
+
 // Reads the header of `file` up to its Pixel Data (whatever trails after it is never read).
 Header readHeader(const fs::path& file) {
   Layout layout = checkStructure(file);  // before GDCM, which aborts on broken structure
@@ -464,6 +471,18 @@ Header readHeader(const fs::path& file) {
   if (!reader.ReadUpToTag(kPixelData, {kPixelData}))
     throw fileError(file.string(), "GDCM cannot read it as DICOM (not a DICOM file, or corrupt)");
   const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
+  // GDCM's image reader asserts (aborting the process) when a geometry element GDCM reads
+  // as decimal strings carries another VR, e.g. PixelSpacing written as IS (found by
+  // fuzz/fuzz_dicom); such a file is refused here instead.
+  for (const gdcm::Tag& tag : {gdcm::Tag(0x0028, 0x0030), gdcm::Tag(0x0018, 0x1164), gdcm::Tag(0x0018, 0x2010),
+                              gdcm::Tag(0x0018, 0x0088), gdcm::Tag(0x0018, 0x0050), gdcm::Tag(0x0020, 0x0032),
+                              gdcm::Tag(0x0020, 0x0037), gdcm::Tag(0x0028, 0x1052), gdcm::Tag(0x0028, 0x1053)}) {
+    if (!ds.FindDataElement(tag)) continue;
+    const gdcm::VR vr = ds.GetDataElement(tag).GetVR();
+    if (vr != gdcm::VR::DS && vr != gdcm::VR::INVALID && vr != gdcm::VR::UN)
+      throw fileError(file.string(), "corrupt: element (" + hex4(tag.GetGroup()) + "," + hex4(tag.GetElement()) +
+                                         ") has VR " + gdcm::VR::GetVRString(vr) + ", not DS");
+  }
   Header h;
   h.file = file;
   h.layout = layout;
