@@ -11,6 +11,11 @@
 #include "io/load_volume.h"
 #include "io/png_io.h"
 
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "core/scene.h"
+
 namespace voxray {
 namespace {
 
@@ -113,6 +118,20 @@ TEST(FuzzRegressions, PngHeaderLargerThanTheFileCanHoldIsRefused) {
                0x00, 0x00, 0x00, 0x00, 0x49, 0x45, 0x4e, 0x44, 0xae, 0x42, 0x60, 0x82};
   const auto path = writeBytes(dir, "header.png", png);
   test::expectLoadError([&] { readPng(path); }, path, "8000 x 8000 pixels in a file of 45 bytes");
+}
+
+// fuzz_scene (crash scene-crash-8653d669...): a bit flip put a byte that is not UTF-8 into a
+// string where a number belongs; building the error message with json::dump threw
+// nlohmann's type_error 316 and ended the program. Now it is the one-line error.
+TEST(FuzzRegressions, SceneValueThatIsNotUtf8GivesTheKeyError) {
+  nlohmann::json scene = {{"volume", {{"path", "v.nrrd"}}}, {"render", {{"step", std::string("0.5\xff\xfe")}}}};
+  try {
+    sceneFromJson(scene, "scene.json", ".");
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("render.step"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("must be a number"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

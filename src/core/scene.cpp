@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
+#include "core/json_text.h"
 
 namespace voxray {
 
@@ -80,13 +81,13 @@ class ObjectReader {
   bool boolean(const std::string& key, bool fallback) {
     if (!has(key)) return fallback;
     const json& v = object_.at(key);
-    if (!v.is_boolean()) fail(keyName(key), "must be true or false, got " + v.dump());
+    if (!v.is_boolean()) fail(keyName(key), "must be true or false, got " + jsonText(v));
     return v.get<bool>();
   }
   std::string string(const std::string& key, const std::string& fallback) {
     if (!has(key)) return fallback;
     const json& v = object_.at(key);
-    if (!v.is_string()) fail(keyName(key), "must be a string, got " + v.dump());
+    if (!v.is_string()) fail(keyName(key), "must be a string, got " + jsonText(v));
     return v.get<std::string>();
   }
   template <typename Enum, std::size_t N>
@@ -102,7 +103,7 @@ class ObjectReader {
   }
   template <int N>
   glm::vec<N, double> vector(const json& v, const std::string& key) const {
-    if (!v.is_array() || v.size() != N) fail(key, "must be an array of " + std::to_string(N) + " numbers, got " + v.dump());
+    if (!v.is_array() || v.size() != N) fail(key, "must be an array of " + std::to_string(N) + " numbers, got " + jsonText(v));
     glm::vec<N, double> out;
     for (int i = 0; i < N; ++i) out[i] = toNumber(v[i], key);
     return out;
@@ -136,7 +137,7 @@ class ObjectReader {
 
  private:
   double toNumber(const json& v, const std::string& key) const {
-    if (!v.is_number()) fail(key, "must be a number, got " + v.dump());
+    if (!v.is_number()) fail(key, "must be a number, got " + jsonText(v));
     double d = v.get<double>();
     if (!std::isfinite(d)) fail(key, "must be finite");
     return d;

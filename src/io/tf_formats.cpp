@@ -11,6 +11,7 @@
 #include <pugixml.hpp>
 
 #include "core/error.h"
+#include "core/json_text.h"
 #include "core/transfer_function.h"
 #include "io/scene_file.h"
 
@@ -131,7 +132,7 @@ std::size_t pickByName(const TfBuilder& b, const std::vector<std::string>& names
 }
 
 double jsonNumber(const TfBuilder& b, const json& v, const std::string& where) {
-  if (!v.is_number()) b.fail(where + " must hold numbers, got " + v.dump());
+  if (!v.is_number()) b.fail(where + " must hold numbers, got " + jsonText(v));
   return b.finite(v.get<double>(), where);
 }
 
@@ -264,7 +265,7 @@ TfFileContents readParaView(const std::filesystem::path& file, const json& root,
   }
   if (map.contains("ColorSpace")) {
     const json& cs = map.at("ColorSpace");
-    std::string space = cs.is_string() ? cs.get<std::string>() : cs.dump();
+    std::string space = cs.is_string() ? cs.get<std::string>() : jsonText(cs);
     const std::string resampled = " is resampled, " + std::to_string(kColorSpaceSamples) +
                                   " RGB points per segment, since voxray blends colour points in RGB";
     if (space == "Lab" || space == "CIELAB") {
@@ -407,7 +408,7 @@ TfFileContents readSlicerJson(const std::filesystem::path& file, const json& roo
     if (unit > 0) b.contents().tf.unit_distance = unit;  // the same notion as tf.unit_distance
   }
   if (property.contains("interpolationType") && property.at("interpolationType") != "linear")
-    b.warn("interpolationType " + property.at("interpolationType").dump() +
+    b.warn("interpolationType " + jsonText(property.at("interpolationType")) +
            " is a render setting in voxray (render.interpolation)");
   const json kNoLight = json::object();
   const json& light = comp.contains("lighting") ? comp.at("lighting") : kNoLight;

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
+#include "core/json_text.h"
 #include "io/compression.h"
 #include "io/load_volume.h"
 #include "io/loader_util.h"
@@ -115,7 +116,7 @@ Volume loadVtkJs(const std::filesystem::path& folderOrIndex) {
     const std::size_t bytes = io::checkedVolumeBytes(file, dims, *type);
     const std::size_t count = bytes / scalarTypeSize(*type);
     if (array.contains("size") && array["size"].get<double>() != double(count))
-      throw fileError(file, "index.json: the array size " + array["size"].dump() + " does not match the extent (" +
+      throw fileError(file, "index.json: the array size " + jsonText(array["size"]) + " does not match the extent (" +
                                 std::to_string(count) + " voxels)");
     if (!array.contains("ref") || !array["ref"].contains("id"))
       throw fileError(file, "index.json: the scalars array has no \"ref\" to its data file");
