@@ -88,6 +88,11 @@ class StructureWalk {
     std::uint64_t pos = 0;
     char magic[4] = {};
     if (size_ >= 132 && readAt(128, magic, 4) && std::memcmp(magic, "DICM", 4) == 0) pos = 132;
+    // PS3.10 puts the file meta information (group 0002) right after the preamble. GDCM
+    // guesses at a file without it and can then read a length where the walk below reads
+    // text (fuzz/findings/dicom-oom-7ae065d4.dcm: 825 MB allocated for a 62 KB file).
+    if (pos == 132 && (size_ < 136 || u16At(pos) != 0x0002))
+      fail("has the DICM preamble but no file meta information (group 0002) after it");
     // Group 0002: explicit VR little endian.
     explicitVr_ = true;
     bigEndian_ = false;
