@@ -32,39 +32,14 @@ add_custom_command(
   COMMENT "Generating the blue-noise table")
 
 # core: volume, transfer function, camera, scene, image. No GL, no file formats.
-add_library(voxray_core STATIC
-  ${CMAKE_CURRENT_BINARY_DIR}/generated/core/blue_noise_table.h
-  src/core/volume.cpp
-  src/core/scene.cpp
-  src/core/transfer_function.cpp
-  src/core/render_params.cpp
-  src/core/blue_noise.cpp
-  src/core/image.cpp
-  src/core/empty_space.cpp
-)
+add_library(voxray_core STATIC ${CMAKE_CURRENT_BINARY_DIR}/generated/core/blue_noise_table.h ${VOXRAY_CORE_SOURCES})
 target_include_directories(voxray_core PUBLIC src PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(voxray_core PUBLIC glm::glm nlohmann_json::nlohmann_json)
 
 # io: volume loaders, PNG, scene and preset files.
-add_library(voxray_io STATIC
-  src/io/compression.cpp
-  src/io/load_volume.cpp
-  src/io/nifti_loader.cpp
-  src/io/nrrd_loader.cpp
-  src/io/metaimage_loader.cpp
-  src/io/vtk_legacy_loader.cpp
-  src/io/vtkjs_loader.cpp
-  src/io/raw_loader.cpp
-  src/io/dicom_loader.cpp
-  src/io/tiff_loader.cpp
-  src/io/png_io.cpp
-  src/io/image_io.cpp
-  src/io/scene_file.cpp
-  src/io/tf_formats.cpp
-)
+add_library(voxray_io STATIC ${VOXRAY_IO_SOURCES})
 target_include_directories(voxray_io PRIVATE ${TEEM_INCLUDE_DIR} ${NIFTI_INCLUDE_DIR})
-target_link_libraries(voxray_io PUBLIC voxray_core PRIVATE ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} ${TEEM_LIBRARY} ZLIB::ZLIB PkgConfig::STB
-                                TIFF::TIFF pugixml::pugixml PNG::PNG OpenEXR::OpenEXR gdcmMSFF)
+target_link_libraries(voxray_io PUBLIC voxray_core PRIVATE ${VOXRAY_IO_LIBRARIES})
 target_compile_definitions(voxray_io PUBLIC VOXRAY_PRESET_DIR="${CMAKE_CURRENT_SOURCE_DIR}/presets")
 
 # cpu: the multi-threaded CPU ray marcher.

@@ -1,4 +1,6 @@
-# The packages the core and io libraries need, shared by the main build and fuzz/.
+# The packages, sources and link libraries of the core and io libraries, shared by the main
+# build and fuzz/ so that a new loader enters both.
+get_filename_component(VOXRAY_ROOT ${CMAKE_CURRENT_LIST_DIR}/.. ABSOLUTE)
 find_package(glm REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(ZLIB REQUIRED)
@@ -18,3 +20,13 @@ find_package(GDCM REQUIRED)
 find_package(TIFF REQUIRED)
 find_package(PNG REQUIRED)
 find_package(OpenEXR REQUIRED CONFIG)
+
+set(VOXRAY_CORE_SOURCES volume.cpp scene.cpp transfer_function.cpp render_params.cpp blue_noise.cpp image.cpp
+                        empty_space.cpp)
+list(TRANSFORM VOXRAY_CORE_SOURCES PREPEND ${VOXRAY_ROOT}/src/core/)
+set(VOXRAY_IO_SOURCES compression.cpp load_volume.cpp nifti_loader.cpp nrrd_loader.cpp metaimage_loader.cpp
+                      vtk_legacy_loader.cpp vtkjs_loader.cpp raw_loader.cpp dicom_loader.cpp tiff_loader.cpp png_io.cpp
+                      image_io.cpp scene_file.cpp tf_formats.cpp)
+list(TRANSFORM VOXRAY_IO_SOURCES PREPEND ${VOXRAY_ROOT}/src/io/)
+set(VOXRAY_IO_LIBRARIES ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} ${TEEM_LIBRARY} ZLIB::ZLIB PkgConfig::STB TIFF::TIFF
+                        pugixml::pugixml PNG::PNG OpenEXR::OpenEXR gdcmMSFF)

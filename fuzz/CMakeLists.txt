@@ -35,36 +35,13 @@ add_custom_command(
   COMMAND voxray_blue_noise_generator ${CMAKE_CURRENT_BINARY_DIR}/generated/core/blue_noise_table.h
   DEPENDS voxray_blue_noise_generator)
 
-add_library(voxray_core_fuzz STATIC
-  ${CMAKE_CURRENT_BINARY_DIR}/generated/core/blue_noise_table.h
-  ${VOXRAY_ROOT}/src/core/volume.cpp
-  ${VOXRAY_ROOT}/src/core/scene.cpp
-  ${VOXRAY_ROOT}/src/core/transfer_function.cpp
-  ${VOXRAY_ROOT}/src/core/render_params.cpp
-  ${VOXRAY_ROOT}/src/core/blue_noise.cpp
-  ${VOXRAY_ROOT}/src/core/image.cpp
-  ${VOXRAY_ROOT}/src/core/empty_space.cpp)
+add_library(voxray_core_fuzz STATIC ${CMAKE_CURRENT_BINARY_DIR}/generated/core/blue_noise_table.h ${VOXRAY_CORE_SOURCES})
 target_include_directories(voxray_core_fuzz PUBLIC ${VOXRAY_ROOT}/src PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(voxray_core_fuzz PUBLIC glm::glm nlohmann_json::nlohmann_json)
 
-add_library(voxray_io_fuzz STATIC
-  ${VOXRAY_ROOT}/src/io/compression.cpp
-  ${VOXRAY_ROOT}/src/io/load_volume.cpp
-  ${VOXRAY_ROOT}/src/io/nifti_loader.cpp
-  ${VOXRAY_ROOT}/src/io/nrrd_loader.cpp
-  ${VOXRAY_ROOT}/src/io/metaimage_loader.cpp
-  ${VOXRAY_ROOT}/src/io/vtk_legacy_loader.cpp
-  ${VOXRAY_ROOT}/src/io/vtkjs_loader.cpp
-  ${VOXRAY_ROOT}/src/io/raw_loader.cpp
-  ${VOXRAY_ROOT}/src/io/dicom_loader.cpp
-  ${VOXRAY_ROOT}/src/io/tiff_loader.cpp
-  ${VOXRAY_ROOT}/src/io/png_io.cpp
-  ${VOXRAY_ROOT}/src/io/image_io.cpp
-  ${VOXRAY_ROOT}/src/io/scene_file.cpp
-  ${VOXRAY_ROOT}/src/io/tf_formats.cpp)
+add_library(voxray_io_fuzz STATIC ${VOXRAY_IO_SOURCES})
 target_include_directories(voxray_io_fuzz PRIVATE ${TEEM_INCLUDE_DIR} ${NIFTI_INCLUDE_DIR})
-target_link_libraries(voxray_io_fuzz PUBLIC voxray_core_fuzz PRIVATE ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} ${TEEM_LIBRARY}
-                      ZLIB::ZLIB PkgConfig::STB pugixml::pugixml gdcmMSFF TIFF::TIFF PNG::PNG OpenEXR::OpenEXR)
+target_link_libraries(voxray_io_fuzz PUBLIC voxray_core_fuzz PRIVATE ${VOXRAY_IO_LIBRARIES})
 target_compile_definitions(voxray_io_fuzz PUBLIC VOXRAY_PRESET_DIR="${VOXRAY_ROOT}/presets")
 
 foreach(lib voxray_core_fuzz voxray_io_fuzz)
