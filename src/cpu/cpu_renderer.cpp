@@ -22,8 +22,8 @@ namespace {
 
 constexpr int kTileSize = 16;
 constexpr int kBisectionSteps = 10;
-// Samples per vectorised composite call: short enough that early exit wastes little.
-constexpr int kCompositeRun = 16;
+// Samples per vectorised composite call at most (the kernel itself stops at early exit).
+constexpr int kCompositeRun = 256;
 
 // Clips [t0, t1] of the ray o + t·d (index space) to the kept half-space of one plane.
 inline void clipToPlane(glm::vec4 plane, glm::vec3 o, glm::vec3 d, float& t0, float& t1) {
@@ -216,11 +216,16 @@ class Marcher {
   // visit(k, end) for runs [k, end) of at most `longest` samples, in order, until visit
   // returns false (having set `end` past the last sample it took). With `skip`, the brick
   // holding a run's first sample is checked once: where keep(brick index) fails, the DDA
-  // walks on to the next brick that keep accepts; a run never crosses the exit of the
-  // brick it started in. Returns the number of samples taken.
+  // walks on to the next brick that keep accepts. Where keep depends on the brick alone
+  // (`fixed_keep`: composite, accumulate, isosurface), a run goes on through the bricks
+  // after it up to the entry of the first one keep rejects, found by the same DDA; that
+  // takes the samples that checking each brick would take, plus at most boundary samples
+  // in a rejected brick's apron, which are transparent. Otherwise (MIP, whose keep
+  // changes with the running maximum) a run never crosses the exit of the brick it
+  // started in. Returns the number of samples taken.
   template <typename Keep, typename Visit>
   [[gnu::always_inline]] std::uint64_t forEachKeptRun(const IndexRay& ray, float j, int n, int longest, bool skip,
-                                                       Keep&& keep, Visit&& visit) const {
+                                                       bool fixed_keep, Keep&& keep, Visit&& visit) const {
     float brick_end = skip ? -1.0f : std::numeric_limits<float>::infinity();
     std::uint64_t taken = 0;
     for (int k = 0; k < n;) {
@@ -232,7 +237,7 @@ class Marcher {
           k = firstSampleAfter(ray, nextBrickEntry(ray, pos, keep), k, j);
           continue;
         }
-        brick_end = brick.t_exit;
+        brick_end = fixed_keep ? nextBrickEntry(ray, pos, [&](std::size_t b) { return !keep(b); }) : brick.t_exit;
       }
       int end = runEnd(ray, k, n, longest, brick_end, j);
       bool go_on = visit(k, end);
@@ -249,7 +254,7 @@ class Marcher {
   template <typename Visit>
   [[gnu::always_inline]] std::uint64_t forEachKeptSample(const IndexRay& ray, float j, int n, Visit&& visit) const {
     auto keep = [this](std::size_t b) { return occupied(b); };
-    return forEachKeptRun(ray, j, n, n, skipping_, keep, [&](int k, int& end) {
+    return forEachKeptRun(ray, j, n, n, skipping_, true, keep, [&](int k, int& end) {
       for (int i = k; i < end; ++i) {
         float t = ray.t0 + (float(i) + j) * step_;
         if (!visit(i, t, ray.origin + t * ray.direction)) {
@@ -322,7 +327,7 @@ class Marcher {
       float transmittance = 1.0f, rgb[3] = {0.0f, 0.0f, 0.0f};
       const float stop = 1.0f - early_exit;
       auto keep = [this](std::size_t b) { return occupied(b); };
-      samples += forEachKeptRun(ray, j, n, kCompositeRun, skipping_, keep, [&](int k, int& end) {
+      samples += forEachKeptRun(ray, j, n, kCompositeRun, skipping_, true, keep, [&](int k, int& end) {
         int used = compositeRun(simd_volume_, terms, o, d, ray.t0, j, step_, k, end - k, stop, rgb, &transmittance);
         if (used == end - k && transmittance > stop) return true;
         end = k + used;
@@ -375,7 +380,7 @@ class Marcher {
     const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
     // No sample exceeds the volume's maximum (or falls below its minimum): once there,
     // the rest of the ray cannot change the result.
-    std::uint64_t taken = forEachKeptRun(ray, j, n, kSimdRunMax, leap, keep, [&](int k, int& end) {
+    std::uint64_t taken = forEachKeptRun(ray, j, n, kSimdRunMax, leap, false, keep, [&](int k, int& end) {
       if (simd_) {  // the run (up to the brick's exit) in one vectorised call
         int folded = reduceRun(simd_volume_, o, d, ray.t0, j, step_, k, end - k, stop_lo, stop_hi, &lo, &hi, &sum);
         end = k + folded;
