@@ -6,6 +6,10 @@
 #include <cmath>
 #include <limits>
 
+#if defined(__SSE__)
+#include <xmmintrin.h>
+#endif
+
 #include <tbb/blocked_range2d.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -19,6 +23,26 @@
 namespace voxray {
 
 namespace {
+
+// Denormal floats (a specular power of a small N·H, a tiny step-corrected opacity) cost a
+// microcode assist of ~100 cycles per operation on x86: a third of a shaded composite
+// frame of the brain went there (1380 -> 990 ms, one thread). What they add is far below
+// what an 8- or 16-bit pixel can show, so tiles render with flush-to-zero and
+// denormals-are-zero, as Embree and OSPRay ask of their callers; the thread's own mode
+// comes back when the tile is done.
+class FlushDenormalsScope {
+ public:
+#if defined(__SSE__)
+  FlushDenormalsScope() : saved_(_mm_getcsr()) { _mm_setcsr(saved_ | kFlushToZero | kDenormalsAreZero); }
+  ~FlushDenormalsScope() { _mm_setcsr(saved_); }
+  FlushDenormalsScope(const FlushDenormalsScope&) = delete;
+  FlushDenormalsScope& operator=(const FlushDenormalsScope&) = delete;
+
+ private:
+  static constexpr unsigned kFlushToZero = 0x8000, kDenormalsAreZero = 0x0040;  // MXCSR bits
+  unsigned saved_;
+#endif
+};
 
 constexpr int kTileSize = 16;
 constexpr int kBisectionSteps = 10;
@@ -493,6 +517,7 @@ void CpuRenderer::addFrame(const RenderParams& params, int frame, PixelRect rect
       arena.execute([&] {
         tbb::parallel_for(tbb::blocked_range2d<int>(rect.y0, rect.y1, kTileSize, rect.x0, rect.x1, kTileSize),
                           [&](const tbb::blocked_range2d<int>& tile) {
+                            FlushDenormalsScope flush_denormals;
                             std::uint64_t samples = 0;
                             for (int y = tile.rows().begin(); y < tile.rows().end(); ++y)
                               for (int x = tile.cols().begin(); x < tile.cols().end(); ++x)
