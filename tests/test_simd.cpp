@@ -145,18 +145,26 @@ void compositeKernelMatchesTheScalarMarcher(double amplitude) {
   s.tf.color_points = {{fast.range[0], 0.2, 0.4, 1.0}, {fast.range[1], 1.0, 0.8, 0.3}};
   s.shading.enabled = true;
   s.shading.specular = 0.4;
-  s.shading.shininess = 12.0;
   s.shading.threshold = fast.range[0] + 0.3 * (fast.range[1] - fast.range[0]);
+  const double middle = 0.5 * (fast.range[0] + fast.range[1]);
   // h = 1 takes the 12-row gradient inside and six samples near the border; h = 0.6
-  // always six samples. Headlight and a point light.
+  // always six samples. Headlight and a point light. A whole shininess takes the power
+  // by squaring, another exp(e log x). The second TF is transparent below the middle
+  // of the range, where the kernel skips the table lookups.
   for (double h : {1.0, 0.6})
-    for (bool headlight : {true, false}) {
-      s.shading.gradient_h = h;
-      s.light.headlight = headlight;
-      s.light.position = glm::dvec3(-30.0, 10.0, 40.0);
-      double db = psnr(toRgba8(render(fast, s)), toRgba8(render(scalar, s)));
-      EXPECT_GE(db, 60.0) << scalarTypeName(fast.type) << " h " << h << " headlight " << headlight;
-    }
+    for (bool headlight : {true, false})
+      for (double shininess : {12.0, 12.5})
+        for (bool lower_half_transparent : {false, true}) {
+          s.shading.gradient_h = h;
+          s.shading.shininess = shininess;
+          s.light.headlight = headlight;
+          s.light.position = glm::dvec3(-30.0, 10.0, 40.0);
+          s.tf.opacity_points = {{fast.range[0], 0.0}, {fast.range[1], 0.35}};
+          if (lower_half_transparent) s.tf.opacity_points = {{fast.range[0], 0.0}, {middle, 0.0}, {fast.range[1], 0.5}};
+          double db = psnr(toRgba8(render(fast, s)), toRgba8(render(scalar, s)));
+          EXPECT_GE(db, 60.0) << scalarTypeName(fast.type) << " h " << h << " headlight " << headlight
+                              << " shininess " << shininess << " lower half transparent " << lower_half_transparent;
+        }
 }
 
 }  // namespace

@@ -72,6 +72,16 @@ struct IndexRay {
   float t0, t1;
 };
 
+// The cells of the table (entries c, c + 1) in which the alpha can be above 0.
+void setVisibleCells(const TransferTable& table, SimdComposite& terms) {
+  const int entries = int(table.rgba.size());
+  int first = entries, last = -1;
+  for (int e = 0; e < entries; ++e)
+    if (table.rgba[e].a > 0.0f) first = std::min(first, e), last = e;
+  terms.tf_visible_first_cell = std::max(first - 1, 0);
+  terms.tf_visible_last_cell = last < 0 ? -1 : std::min(last, entries - 2);
+}
+
 IndexRay makeIndexRay(const RenderParams& p, int x, int y) {
   float u = (float(x) + 0.5f) / float(p.image.x) * 2.0f - 1.0f;
   float v = 1.0f - (float(y) + 0.5f) / float(p.image.y) * 2.0f;
@@ -133,6 +143,7 @@ class Marcher {
       simd_terms_.tf_size = int(tf_step.rgba.size());
       simd_terms_.tf_lo = tf_step.lo;
       simd_terms_.tf_scale = tf_step.scale;
+      setVisibleCells(tf_step, simd_terms_);
       simd_terms_.shading = shading_;
       simd_terms_.headlight = headlight_;
       simd_terms_.threshold = p.shadingControl.x;

@@ -257,9 +257,19 @@ int ReduceRun(const SimdVolume& v, const float* origin, const float* direction, 
   return folded;
 }
 
-// x^e for x >= 0, as std::pow: 0^0 = 1, 0^e = 0.
+// x^e for x >= 0, as std::pow: 0^0 = 1, 0^e = 0. A whole exponent up to 1024 (the usual
+// Blinn-Phong shininess) by squaring: five multiplies for e = 20 instead of a log and an
+// exp, the same number to a few ulps.
 template <class DF, class V>
 HWY_INLINE V Power(DF df, V x, float e) {
+  if (e >= 0.0f && e <= 1024.0f && e == float(int(e))) {
+    auto result = hn::Set(df, 1.0f), square = x;
+    for (int bits = int(e); bits != 0; bits >>= 1) {
+      if (bits & 1) result = hn::Mul(result, square);
+      if (bits > 1) square = hn::Mul(square, square);
+    }
+    return result;
+  }
   auto positive = hn::Gt(x, hn::Zero(df));
   auto safe = hn::IfThenElse(positive, x, hn::Set(df, 1.0f));
   auto p = hn::Exp(df, hn::Mul(hn::Set(df, e), hn::Log(df, safe)));
@@ -298,6 +308,7 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
   const auto tf_lo = hn::Set(df, s.tf_lo), tf_scale = hn::Set(df, s.tf_scale);
   const auto tf_last = hn::Set(df, float(s.tf_size - 1));
   const auto tf_last_cell = hn::Set(di, s.tf_size - 2);
+  const auto before_visible = hn::Set(di, s.tf_visible_first_cell - 1), after_visible = hn::Set(di, s.tf_visible_last_cell + 1);
   const auto threshold = hn::Set(df, s.threshold);
   const float inverse_2h = 1.0f / (2.0f * s.gradient_h);
   VF m[9];
@@ -321,6 +332,10 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
     auto x = hn::Min(hn::Max(hn::Mul(hn::Sub(value, tf_lo), tf_scale), zero), tf_last);
     auto cell = hn::Min(hn::ConvertTo(di, x), tf_last_cell);
     auto f = hn::Sub(x, hn::ConvertTo(df, cell));
+    // Cells whose two ends are transparent give alpha 0 exactly: when every lane falls in
+    // one, the lookups are not made.
+    auto may_show = hn::RebindMask(df, hn::And(hn::Gt(cell, before_visible), hn::Lt(cell, after_visible)));
+    if (hn::AllFalse(df, hn::And(hn::FirstN(df, size_t(count - i)), may_show))) continue;
     auto entry = hn::ShiftLeft<2>(cell);
     auto tf = [&](int ch) {
       auto e0 = hn::GatherIndex(df, s.tf_rgba, hn::Add(entry, hn::Set(di, ch)));

@@ -44,6 +44,10 @@ struct SimdComposite {
   const float* tf_rgba = nullptr;  // tf_size entries of straight RGB and alpha
   int tf_size = 0;
   float tf_lo = 0.0f, tf_scale = 1.0f;
+  // The table cells [first, last] whose ends are not both transparent (the TF's alpha is
+  // exactly 0 in every other cell): a sample outside them is skipped without a lookup.
+  // Empty (first > last) when the TF is transparent everywhere.
+  int tf_visible_first_cell = 0, tf_visible_last_cell = 1 << 30;
   bool shading = false, headlight = true;
   float threshold = 0.0f;                // shade samples at or above this value
   float gradient_h = 1.0f;               // central-difference offset, voxels
