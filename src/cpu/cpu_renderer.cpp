@@ -218,32 +218,57 @@ class Marcher {
     const float infinity = std::numeric_limits<float>::infinity();
     glm::vec3 c = sampler_.clampToCentres(pos);
     glm::ivec3 b(int(c.x) >> kBrickShift, int(c.y) >> kBrickShift, int(c.z) >> kBrickShift);
-    glm::vec3 t_next, t_delta;
-    glm::ivec3 step;
+    // Per axis: the t of the next boundary, the t between boundaries, the step of the
+    // brick index, and how many bricks are left before the grid ends. Kept in scalars,
+    // not indexed arrays, so that the walk stays in registers.
+    float next[3], delta[3];
+    std::ptrdiff_t index_step[3];
+    int left[3];
+    const std::ptrdiff_t stride[3] = {1, grid_.bricks.x, std::ptrdiff_t(grid_.bricks.x) * grid_.bricks.y};
     for (int a = 0; a < 3; ++a) {
       float d = ray.direction[a];
-      step[a] = d > 0.0f ? 1 : -1;
+      index_step[a] = d > 0.0f ? stride[a] : -stride[a];
+      left[a] = d > 0.0f ? grid_.bricks[a] - 1 - b[a] : b[a];
       if (d == 0.0f) {
-        t_next[a] = t_delta[a] = infinity;
+        next[a] = delta[a] = infinity;
         continue;
       }
       float boundary = float((d > 0.0f ? b[a] + 1 : b[a]) << kBrickShift);
-      t_next[a] = (boundary - ray.origin[a]) * ray.inverse_direction[a];
-      t_delta[a] = float(kBrickSize) * std::abs(ray.inverse_direction[a]);
+      next[a] = (boundary - ray.origin[a]) * ray.inverse_direction[a];
+      delta[a] = float(kBrickSize) * std::abs(ray.inverse_direction[a]);
     }
-    for (;;) {
-      int a = t_next.x <= t_next.y ? (t_next.x <= t_next.z ? 0 : 2) : (t_next.y <= t_next.z ? 1 : 2);
-      float t_entry = t_next[a];
-      if (!(t_entry < ray.t1)) return infinity;
-      t_next[a] += t_delta[a];
-      int moved = b[a] + step[a];
-      // The half-voxel shell outside the voxel centres belongs to the edge bricks.
-      if (moved < 0 || moved >= grid_.bricks[a]) {
-        t_next[a] = infinity;
-        continue;
+    float tx = next[0], ty = next[1], tz = next[2];
+    int lx = left[0], ly = left[1], lz = left[2];
+    std::ptrdiff_t index = std::ptrdiff_t(grid_.index(b));
+    // Crosses into the next brick along one axis; false where the grid ends there (the
+    // half-voxel shell outside the voxel centres belongs to the edge bricks).
+    auto cross = [&](float& t, int& left_on_axis, float step_t, std::ptrdiff_t step_index) {
+      if (left_on_axis == 0) {
+        t = infinity;
+        return false;
       }
-      b[a] = moved;
-      if (stop(grid_.index(b))) return t_entry;
+      --left_on_axis;
+      t += step_t;
+      index += step_index;
+      return true;
+    };
+    for (;;) {
+      float t_entry;
+      bool moved;
+      if (tx <= ty && tx <= tz) {
+        t_entry = tx;
+        if (!(t_entry < ray.t1)) return infinity;
+        moved = cross(tx, lx, delta[0], index_step[0]);
+      } else if (ty <= tz) {
+        t_entry = ty;
+        if (!(t_entry < ray.t1)) return infinity;
+        moved = cross(ty, ly, delta[1], index_step[1]);
+      } else {
+        t_entry = tz;
+        if (!(t_entry < ray.t1)) return infinity;
+        moved = cross(tz, lz, delta[2], index_step[2]);
+      }
+      if (moved && stop(std::size_t(index))) return t_entry;
     }
   }
 
