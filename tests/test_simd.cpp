@@ -167,7 +167,42 @@ void compositeKernelMatchesTheScalarMarcher(double amplitude) {
         }
 }
 
+// The isosurface search through the vectorised runs finds the crossings the scalar
+// marcher finds (the same samples, then the same bisection and shading).
+template <typename T, typename Wide>
+void isosurfaceSearchMatchesTheScalarMarcher(double amplitude) {
+  auto [fast, scalar] = smoothPair<T, Wide>({29, 23, 19}, amplitude);
+  ASSERT_TRUE(simdSupports(fast));
+  ASSERT_FALSE(simdSupports(scalar));
+  Scene s;
+  s.image.width = s.image.height = 64;
+  s.camera.position = {70.0, -45.0, 40.0};
+  s.camera.target = {14.0, 11.0, 9.0};
+  s.camera.up = {0.0, 0.0, 1.0};
+  s.render.jitter = false;
+  s.render.step = 0.5;
+  s.render.mode = RenderMode::isosurface;
+  s.shading.enabled = true;
+  for (double share : {0.3, 0.55, 0.8}) {
+    s.render.iso_value = fast.range[0] + share * (fast.range[1] - fast.range[0]);
+    Image a = render(fast, s), b = render(scalar, s);
+    int hits = 0;
+    for (const glm::vec4& p : a.pixels) hits += p.a > 0.5f;
+    EXPECT_GT(hits, 100) << "the surface at " << share << " of the range is in view";
+    EXPECT_GE(psnr(toRgba8(a), toRgba8(b)), 50.0) << scalarTypeName(fast.type) << " iso at " << share;
+  }
+}
+
 }  // namespace
+
+TEST(Simd, IsosurfaceSearchMatchesTheScalarMarcher) {
+  forEachSimdTarget([](const char* target) {
+    SCOPED_TRACE(target);
+    isosurfaceSearchMatchesTheScalarMarcher<std::uint8_t, std::int32_t>(255.0);
+    isosurfaceSearchMatchesTheScalarMarcher<std::int16_t, std::int32_t>(-3000.0);
+    isosurfaceSearchMatchesTheScalarMarcher<float, double>(7.5);
+  });
+}
 
 TEST(Simd, CompositeKernelMatchesTheScalarMarcher) {
   forEachSimdTarget([](const char* target) {

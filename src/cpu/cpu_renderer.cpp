@@ -473,15 +473,32 @@ class Marcher {
     if (v_prev >= iso) {
       t_hit = ray.t0;  // the ray enters inside the surface (e.g. on a clip plane)
     } else {
-      // Scalar on purpose: runs end at brick exits, so they are short here, and the
-      // vectorised search measured slower (chest isosurface 287 -> 330 ms).
-      samples += forEachKeptSample(ray, j, n, [&](int k, float t, glm::vec3 pos) {
-        if (value(pos) < iso) return true;
-        // The previous lattice sample (taken or skipped: both lie below iso) brackets the hit.
+      // The previous lattice sample (taken or skipped: both lie below iso) brackets the hit.
+      auto hit = [&](int k, float t) {
         if (k > 0) t_prev = ray.t0 + (float(k - 1) + j) * step_;
         t_hit = bisect(ray, t_prev, t, iso);
-        return false;
-      });
+      };
+      if (simd_) {  // runs through the occupied bricks, up to kSimdRunMax samples a call
+        const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
+        const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
+        const float below = -std::numeric_limits<float>::infinity();
+        auto keep = [this](std::size_t b) { return occupied(b); };
+        samples += forEachKeptRun(ray, j, n, kSimdRunMax, skipping_, true, keep, [&](int k, int& end) {
+          float lo = std::numeric_limits<float>::infinity(), hi = below;
+          double sum = 0.0;
+          int folded = reduceRun(simd_volume_, o, d, ray.t0, j, step_, k, end - k, below, iso, &lo, &hi, &sum);
+          if (hi < iso) return true;
+          end = k + folded;
+          hit(end - 1, ray.t0 + (float(end - 1) + j) * step_);
+          return false;
+        });
+      } else {
+        samples += forEachKeptSample(ray, j, n, [&](int k, float t, glm::vec3 pos) {
+          if (value(pos) < iso) return true;
+          hit(k, t);
+          return false;
+        });
+      }
     }
     if (t_hit < 0.0f) return glm::vec4(0.0f);
     glm::vec3 rgb(tf_.lookup(iso));
