@@ -128,18 +128,24 @@ std::pair<Volume, Volume> smoothPair(std::array<std::int64_t, 3> dims, double am
   return {std::move(fast), std::move(scalar)};
 }
 
+// A 64² view without jitter, z up.
+Scene smallView(glm::dvec3 position, glm::dvec3 target, double step) {
+  Scene s;
+  s.image.width = s.image.height = 64;
+  s.camera.position = position;
+  s.camera.target = target;
+  s.camera.up = {0.0, 0.0, 1.0};
+  s.render.jitter = false;
+  s.render.step = step;
+  return s;
+}
+
 template <typename T, typename Wide>
 void compositeKernelMatchesTheScalarMarcher(double amplitude) {
   auto [fast, scalar] = smoothPair<T, Wide>({23, 19, 17}, amplitude);
   ASSERT_TRUE(simdSupports(fast));
   ASSERT_FALSE(simdSupports(scalar));
-  Scene s;
-  s.image.width = s.image.height = 64;
-  s.camera.position = {60.0, -40.0, 35.0};
-  s.camera.target = {11.0, 9.0, 8.0};
-  s.camera.up = {0.0, 0.0, 1.0};
-  s.render.jitter = false;
-  s.render.step = 0.4;
+  Scene s = smallView({60.0, -40.0, 35.0}, {11.0, 9.0, 8.0}, 0.4);
   s.tf.range = glm::dvec2(fast.range[0], fast.range[1]);
   s.tf.opacity_points = {{fast.range[0], 0.0}, {fast.range[1], 0.35}};
   s.tf.color_points = {{fast.range[0], 0.2, 0.4, 1.0}, {fast.range[1], 1.0, 0.8, 0.3}};
@@ -174,13 +180,7 @@ void isosurfaceSearchMatchesTheScalarMarcher(double amplitude) {
   auto [fast, scalar] = smoothPair<T, Wide>({29, 23, 19}, amplitude);
   ASSERT_TRUE(simdSupports(fast));
   ASSERT_FALSE(simdSupports(scalar));
-  Scene s;
-  s.image.width = s.image.height = 64;
-  s.camera.position = {70.0, -45.0, 40.0};
-  s.camera.target = {14.0, 11.0, 9.0};
-  s.camera.up = {0.0, 0.0, 1.0};
-  s.render.jitter = false;
-  s.render.step = 0.5;
+  Scene s = smallView({70.0, -45.0, 40.0}, {14.0, 11.0, 9.0}, 0.5);
   s.render.mode = RenderMode::isosurface;
   s.shading.enabled = true;
   for (double share : {0.3, 0.55, 0.8}) {
