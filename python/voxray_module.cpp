@@ -16,6 +16,7 @@
 
 #include "core/error.h"
 #include "core/image.h"
+#include "core/memory_budget.h"
 #include "core/scene.h"
 #include "core/volume.h"
 #include "io/load_volume.h"
@@ -274,4 +275,25 @@ PYBIND11_MODULE(voxray, m) {
         "Writes a (height, width, 4 or 3) uint8 array as a PNG, atomically.");
   m.def("read_png", &readPng, py::arg("path"), "Reads a PNG as a (height, width, 4) uint8 array.");
   m.def("presets", &voxray::presetNames, "Names of the shipped transfer-function presets.");
+  m.def(
+      "set_max_memory",
+      [](py::object size) {
+        std::uint64_t bytes = 0;  // None: back to the default
+        if (py::isinstance<py::str>(size)) {
+          const std::string text = size.cast<std::string>();
+          const auto parsed = voxray::parseByteSize(text);
+          if (!parsed)
+            throw voxray::Error("max memory '" + text + "': expected a size in bytes, or with K, M, G or T, e.g. 512M");
+          bytes = *parsed;
+        } else if (!size.is_none()) {
+          const long long value = size.cast<long long>();
+          if (value <= 0) throw voxray::Error("max memory " + std::to_string(value) + ": must be positive");
+          bytes = std::uint64_t(value);
+        }
+        voxray::setMemoryBudget(bytes);
+      },
+      py::arg("size"),
+      "Sets the memory budget for a volume and for a picture, as `--max-memory`: bytes (int) or a string "
+      "such as '512M' or '2G'; None restores the default (half the physical memory).");
+  m.def("max_memory", &voxray::memoryBudget, "The memory budget in force, in bytes.");
 }

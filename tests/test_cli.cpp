@@ -162,6 +162,71 @@ TEST_F(Cli, FailedRenderKeepsAnExistingOutput) {
   EXPECT_EQ(slurp(png), before);
 }
 
+// --max-memory: a header claiming more voxels than the budget is refused before anything
+// is read or allocated (the 2 GiB it claims are not in the file, yet the message is the
+// budget's, not "truncated"); the same file under the default budget is truncated.
+TEST_F(Cli, MaxMemoryRefusesAHeaderOverTheBudget) {
+  std::string path = write("big.nrrd",
+                           "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2048 1024 1024\nencoding: raw\n\n" +
+                               std::string(1000, 'x'));
+  const std::string out = "' -o '" + (dir_ / "out.png").string() + "'";
+  expectFailure("render '" + path + out + " --max-memory 512M", 1, "big.nrrd");
+  CommandResult r = voxray("render '" + path + out + " --max-memory 512M");
+  EXPECT_NE(r.err.find("exceed the memory budget of 512.0 MiB"), std::string::npos) << r.err;
+  r = voxray("info '" + path + "' --max-memory 1G");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("memory budget of 1.0 GiB"), std::string::npos) << r.err;
+  r = voxray("info '" + path + "' --max-memory 4G");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("truncated"), std::string::npos) << r.err;
+  // Within the budget the bundled sample renders.
+  EXPECT_EQ(voxray("render '" + kSample + out + " --size 8x8 --max-memory 64M").exit_code, 0);
+}
+
+TEST_F(Cli, BadMaxMemoryIsOneErrorLineNamingTheValue) {
+  for (const char* bad : {"lots", "0", "1.5G", "12X", "99999999999999999999999"})
+    expectFailure("render '" + kSample + "' -o '" + (dir_ / "out.png").string() + "' --max-memory " + bad, 1,
+                  std::string("--max-memory '") + bad + "'");
+}
+
+// A picture whose buffers exceed the budget is refused before rendering, as is a --size
+// beyond 16384 per side.
+TEST_F(Cli, HugeImagesAreRefusedWithAMessage) {
+  const std::string out = "' -o '" + (dir_ / "out.png").string() + "'";
+  expectFailure("render '" + kSample + out + " --size 100000x100000", 1, "--size '100000x100000'");
+  expectFailure("render '" + kSample + out + " --size 4096x4096 --max-memory 256M", 1, "image 4096 x 4096");
+  CommandResult r = voxray("render '" + kSample + out + " --size 4096x4096 --max-memory 256M");
+  EXPECT_NE(r.err.find("memory budget of 256.0 MiB"), std::string::npos) << r.err;
+}
+
+// A tiny step on a thin box: one warning line, and the render still finishes.
+TEST_F(Cli, TinyStepWarnsOnceAndFinishes) {
+  std::string raw = write("thin.raw", std::string(4 * 4 * 4, '\x40'));
+  std::string scene = write("thin.json", R"({"volume": {"path": "thin.raw", "raw": {"dims": [4, 4, 4], "type": "uint8",
+      "spacing": [1, 1, 0.001]}}, "render": {"step": 0.001}})");
+  const fs::path png = dir_ / "thin.png";
+  CommandResult r = voxray("render '" + scene + "' -o '" + png.string() + "' --size 2x2 --turntable 2");
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err.rfind("voxray: warning: render.step 0.001 would take up to ", 0), 0u) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 2) << r.err;  // the warning and the turntable line
+  EXPECT_TRUE(fs::exists(dir_ / "thin_0001.png"));
+}
+
+// A render killed half way leaves no output file: the picture is written to a temporary
+// name and renamed only when it is complete.
+TEST_F(Cli, KilledRenderLeavesNoOutputFile) {
+  const fs::path png = dir_ / "killed.png";
+  std::string cmd = "{ '";  // appended: GCC 12 warns falsely (-Wrestrict) on "'" + string + ...
+  cmd += VOXRAY_EXE;
+  cmd += "' render '" + kSample + "' -o '" + png.string() +
+         "' --size 2048x2048 --set render.step=0.05 --set render.frames=8 --threads 1 "
+         "& pid=$!; sleep 1; kill -9 $pid; wait $pid; } 2>/dev/null; exit 0";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  EXPECT_FALSE(fs::exists(png));
+  for (const auto& e : fs::directory_iterator(dir_))
+    EXPECT_EQ(e.path().filename().string().find("killed.png"), std::string::npos) << e.path();
+}
+
 TEST_F(Cli, PresetsLeavesOutAFileThatIsNotAPresetAndSaysSo) {
   // $VOXRAY_PRESETS is searched first; a ParaView map there is no voxray preset.
   write("mine.json", R"({"description": "mine", "tf": {"type": "points"}})");

@@ -14,6 +14,7 @@
 #include "core/render_params.h"
 #include "io/image_io.h"
 #include "io/png_io.h"
+#include "io/scene_file.h"
 #include "test_support.h"
 
 namespace fs = std::filesystem;
@@ -107,6 +108,22 @@ TEST(ImageIo, AFailedWriteKeepsTheOldFileAndLeavesNoTemporary) {
   EXPECT_EQ(files, 1);
   test::expectLoadError([&] { writeExrAtomic(dir / "no-such-dir" / "a.exr", Image(2, 2)); }, dir / "no-such-dir" / "a.exr",
                         "output folder");
+}
+
+// Scene and TF files go through the same temporary file: a rename that fails (the target
+// is a folder) leaves the folder as it was and no temporary; a write that succeeds
+// replaces the old file whole.
+TEST(ImageIo, SceneFilesAreWrittenAtomicallyToo) {
+  TempDir dir;
+  writeTextFileAtomic(dir / "scene.json", "{\"a\": 1}\n");
+  writeTextFileAtomic(dir / "scene.json", "{\"b\": 2}\n");
+  EXPECT_EQ(test::slurp(dir / "scene.json"), "{\"b\": 2}\n");
+  fs::create_directories(dir / "taken.json" / "inside");
+  test::expectLoadError([&] { writeTextFileAtomic(dir / "taken.json", "{}"); }, dir / "taken.json", "into place");
+  EXPECT_TRUE(fs::is_directory(dir / "taken.json" / "inside"));
+  int files = 0;
+  for (const auto& e : fs::directory_iterator(dir.path())) files += e.is_regular_file();
+  EXPECT_EQ(files, 1);  // scene.json only
 }
 
 // ---------------------------------------------------------------- turntable

@@ -583,6 +583,20 @@ TEST(NiftiRoundTrip, Nifti2Uint16WithQform) {
   expectDirection(v, glm::dmat3(glm::dvec3(1, 0, 0), glm::dvec3(0, 1, 0), glm::dvec3(0, 0, -1)));
 }
 
+// A .nii.gz whose stream inflates to more than the header's voxels is refused (the plain
+// .nii keeps accepting trailing bytes, as the other raw formats do); the exact size loads.
+TEST(NiftiBadInput, GzipStreamLongerThanTheHeaderDeclaresIsRefused) {
+  TempDir dir;
+  NiftiOptions o;
+  const Bytes voxels = patternBytes<std::int16_t>(false);
+  writeFile(dir / "exact.nii.gz", deflateBytes(concat(niftiHeader(o), voxels), true));
+  expectPattern(loadVolume(dir / "exact.nii.gz"), ScalarType::i16);
+  writeFile(dir / "long.nii.gz", deflateBytes(concat(niftiHeader(o), concat(voxels, Bytes(1, 0))), true));
+  expectLoadError([&] { loadNifti(dir / "long.nii.gz"); }, dir / "long.nii.gz", "holds more than the");
+  writeFile(dir / "long.nii", concat(niftiHeader(o), concat(voxels, Bytes(16, 0))));
+  expectPattern(loadVolume(dir / "long.nii"), ScalarType::i16);
+}
+
 TEST(NiftiBadInput, EachFailureIsOneLineNamingTheFile) {
   TempDir dir;
   NiftiOptions o;

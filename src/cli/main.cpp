@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
+#include "core/memory_budget.h"
 #include "core/render_params.h"
 #include "io/load_volume.h"
 #include "io/image_io.h"
@@ -42,6 +43,20 @@ void resolveWithWarnings(TransferFunctionDesc& tf) {
   resolveTransferFunction(tf, &warnings);
   printWarnings(warnings);
 }
+
+// --max-memory SIZE sets the memory budget (core/memory_budget.h) before anything loads.
+void applyMaxMemory(const std::string& text) {
+  if (text.empty()) return;
+  const auto bytes = parseByteSize(text);
+  if (!bytes)
+    throw Error("--max-memory '" + text +
+                "': expected a size in bytes, or with K, M, G or T (powers of 1024), e.g. 512M or 2G");
+  setMemoryBudget(*bytes);
+}
+
+constexpr const char* kMaxMemoryHelp =
+    "memory budget for a volume and for a picture: bytes, or with K/M/G/T, e.g. 512M, 2G "
+    "(default: half the physical memory)";
 
 int runPresets(bool as_json) {
   json list = json::array();
@@ -234,6 +249,8 @@ int main(int argc, char** argv) {
   CLI::App* info = app.add_subcommand("info", "Print a volume's size, type, geometry and value range");
   info->add_option("INPUT", info_input, "volume file or folder, or a scene .json")->required();
   info->add_flag("--json", info_json, "print one JSON object");
+  std::string max_memory;
+  info->add_option("--max-memory", max_memory, kMaxMemoryHelp)->option_text("SIZE");
 
   RenderOptions render_options;
   CLI::App* render = app.add_subcommand("render", "Render a volume or scene to a PNG or EXR image");
@@ -252,6 +269,7 @@ int main(int argc, char** argv) {
   render->add_option("--set", render_options.settings, "KEY=VALUE: set a scene key (JSON value or bare string)");
   render->add_option("--threads", render_options.threads, "worker threads (default: all)")->check(CLI::Range(1, 1024));
   render->add_flag("--stats", render_options.stats, "print render statistics as one JSON line");
+  render->add_option("--max-memory", max_memory, kMaxMemoryHelp)->option_text("SIZE");
 
   bool presets_json = false;
   CLI::App* presets = app.add_subcommand("presets", "List the shipped transfer-function presets (name, description)");
@@ -266,6 +284,7 @@ int main(int argc, char** argv) {
   view->add_option("--renderer", viewer_options.renderer,
                    "auto (the CPU on a software OpenGL such as llvmpipe, else the GPU), gl or cpu")
       ->check(CLI::IsMember({"auto", "gl", "cpu"}));
+  view->add_option("--max-memory", max_memory, kMaxMemoryHelp)->option_text("SIZE");
 
   try {
     app.parse(argc, argv);
@@ -279,6 +298,7 @@ int main(int argc, char** argv) {
   }
 
   try {
+    applyMaxMemory(max_memory);
     if (*info) return runInfo(info_input, info_json);
     if (*render) return runRender(render_options);
     if (*presets) return runPresets(presets_json);

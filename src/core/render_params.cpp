@@ -6,6 +6,7 @@
 #include <glm/gtc/constants.hpp>
 
 #include "core/error.h"
+#include "core/memory_budget.h"
 #include "core/transfer_function.h"
 
 namespace voxray {
@@ -33,7 +34,33 @@ ResolvedCamera resolveCamera(const Scene& scene, const Volume& volume) {
   return out;
 }
 
-RenderParams makeRenderParams(const Scene& scene, const Volume& volume) {
+namespace {
+
+// The longest chord of the volume box in world units: its longest diagonal (the box is a
+// parallelepiped spanned by the index axes), the longest stretch a ray can march.
+double longestChord(const Volume& volume) {
+  const glm::dmat3 axes = glm::dmat3(volume.worldFromIndex()) *
+                          glm::dmat3(glm::dvec3(volume.dims[0], 0, 0), glm::dvec3(0, volume.dims[1], 0),
+                                     glm::dvec3(0, 0, volume.dims[2]));
+  double longest = 0.0;
+  for (double sx : {-1.0, 1.0})
+    for (double sy : {-1.0, 1.0}) longest = std::max(longest, glm::length(sx * axes[0] + sy * axes[1] + axes[2]));
+  return longest;
+}
+
+// The picture's buffers (RGBA float, then its copy for the file) must fit the memory budget.
+void checkImageBudget(const Scene& scene) {
+  const std::uint64_t pixels = std::uint64_t(scene.image.width) * std::uint64_t(scene.image.height);
+  if (const std::string over = overBudget(pixels * kImageBytesPerPixel); !over.empty())
+    throw Error("image " + std::to_string(scene.image.width) + " x " + std::to_string(scene.image.height) + " (" +
+                std::to_string(kImageBytesPerPixel) + " bytes a pixel): its buffers " + over +
+                "; render a smaller --size");
+}
+
+}  // namespace
+
+RenderParams makeRenderParams(const Scene& scene, const Volume& volume, std::vector<std::string>* warnings) {
+  checkImageBudget(scene);
   RenderParams p{};
   glm::dmat4 world_from_index = volume.worldFromIndex();
   glm::dmat4 index_from_world = glm::inverse(world_from_index);
@@ -58,6 +85,20 @@ RenderParams makeRenderParams(const Scene& scene, const Volume& volume) {
   p.cameraUp = glm::vec4(glm::vec3(up), float(cam.ortho_height));
 
   double step = scene.render.step * volume.smallestSpacing();
+  // A tiny step on a long, thin box would take millions of samples per ray: cap them.
+  const double chord = longestChord(volume);
+  if (chord / step > double(kMaxSamplesPerRay)) {
+    const double capped = chord / double(kMaxSamplesPerRay);
+    if (warnings) {
+      char text[256];
+      std::snprintf(text, sizeof text,
+                    "render.step %g would take up to %.0f samples along a ray; raised to %g (at most %d samples "
+                    "per ray)",
+                    scene.render.step, std::ceil(chord / step), capped / volume.smallestSpacing(), kMaxSamplesPerRay);
+      warnings->push_back(text);
+    }
+    step = capped;
+  }
   p.dims = glm::vec4(float(volume.dims[0]), float(volume.dims[1]), float(volume.dims[2]), float(step));
   p.background = glm::vec4(scene.image.background);
 

@@ -4,6 +4,9 @@
 // the CPU marcher directly, the GL renderer as a std140 uniform buffer mirrored field
 // by field in GLSL. Only vec4 / ivec4 / mat4 members, so the C++ layout is the std140
 // layout; scalars are packed into named vec4 slots.
+#include <string>
+#include <vector>
+
 #include <glm/glm.hpp>
 
 #include "core/scene.h"
@@ -37,9 +40,21 @@ struct alignas(16) RenderParams {
   glm::vec4 clipPlanes[kMaxClipPlanes];  // index space: kept where dot(plane, (i,j,k,1)) < 0
 };
 
+// The most samples a ray takes: a step shorter than the volume box's longest diagonal
+// divided by this is raised to it (with a warning), so that a tiny render.step on a long,
+// thin box cannot stall a render. Below 65 535 because Mesa's llvmpipe ends a shader loop
+// after that many iterations: a longer ray would stop early on GL and the renderers would
+// disagree.
+inline constexpr int kMaxSamplesPerRay = 60000;
+// Bytes per pixel a picture needs at once: the RGBA float image and its copy for the file
+// (up to 16 bytes, EXR). A size over the memory budget is refused before allocating.
+inline constexpr int kImageBytesPerPixel = 32;
+
 // Resolves defaults that depend on the volume (camera fit, ranges, unit distance)
-// and converts everything to the spaces the marcher works in.
-RenderParams makeRenderParams(const Scene& scene, const Volume& volume);
+// and converts everything to the spaces the marcher works in. Throws Error when the
+// picture would not fit the memory budget; a step raised to kMaxSamplesPerRay adds a
+// warning to `warnings`.
+RenderParams makeRenderParams(const Scene& scene, const Volume& volume, std::vector<std::string>* warnings = nullptr);
 
 // The camera the scene resolves to, in world coordinates (for `info` and the viewer).
 struct ResolvedCamera {

@@ -39,7 +39,13 @@ double entryValue(const TransferTable& t, int i) {
 glm::dvec2 transferRange(const TransferFunctionDesc& tf, glm::dvec2 data_range) {
   if (tf.window && tf.level) return {*tf.level - 0.5 * *tf.window, *tf.level + 0.5 * *tf.window};
   glm::dvec2 r = tf.range.value_or(data_range);
-  if (!(r[1] > r[0])) r = {r[0] - 0.5, r[0] + 0.5};
+  if (!(r[1] > r[0])) {
+    // A constant volume (or an empty tf.range): widen by 0.5, or for a large value by 10^-4
+    // of it, so that the bounds differ in float by ~1700 steps (1 / (hi - lo) finite, the
+    // value's place in the table exact to ~0.1 %).
+    const double half = std::max(0.5, std::abs(r[0]) * 1e-4);
+    r = {r[0] - half, r[0] + half};
+  }
   return r;
 }
 

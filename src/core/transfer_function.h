@@ -2,6 +2,7 @@
 // The transfer function baked into one table, read by both renderers (the GL renderer
 // uploads the same numbers as a 1D texture), so they classify a value identically.
 #include <algorithm>
+#include <cmath>
 #include <vector>
 
 #include <glm/glm.hpp>
@@ -19,8 +20,11 @@ struct TransferTable {
   float lo = 0.0f, hi = 1.0f;
   float scale = float(kSize - 1);  // (kSize - 1) / (hi - lo), set by the bakers
 
-  // In the per-sample loop: forced inline, no division, no branch but the clamps.
+  // In the per-sample loop: forced inline, no division, no branch but the clamps and the
+  // test for a value that is not finite (NaN, ±Inf: from a float volume's NaN or Inf
+  // voxels), which is transparent and never becomes an index.
   [[gnu::always_inline]] glm::vec4 lookup(float value) const {
+    if (!std::isfinite(value)) return glm::vec4(0.0f);
     float x = (value - lo) * scale;
     x = std::min(std::max(x, 0.0f), float(kSize - 1));
     int i = std::min(int(x), kSize - 2);

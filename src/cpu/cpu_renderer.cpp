@@ -349,7 +349,8 @@ class Marcher {
     const float weight = p_.march.z, early_exit = p_.march.x;
     // Scalar on purpose, as the isosurface search (204 -> 450 ms vectorised on lab1).
     samples += forEachKeptSample(ray, j, n, [&](int, float, glm::vec3 pos) {
-      float s = glm::clamp((value(pos) - p_.tfRange.x) * p_.tfRange.z, 0.0f, 1.0f);
+      const float v = value(pos);  // a value that is not finite (NaN or Inf voxels) adds nothing
+      float s = std::isfinite(v) ? glm::clamp((v - p_.tfRange.x) * p_.tfRange.z, 0.0f, 1.0f) : 0.0f;
       acc += weight * (1.0f - acc) * s;
       return acc < early_exit;
     });
@@ -361,6 +362,7 @@ class Marcher {
     if (n == 0) return glm::vec4(0.0f);
     float lo = std::numeric_limits<float>::infinity(), hi = -lo;
     double sum = 0.0;
+    int skipped = 0;  // samples that are not finite (NaN or Inf voxels): left out of all three
     // MIP skips a brick whose maximum cannot raise the running maximum, MinIP one whose
     // minimum cannot lower the running minimum: the result is exactly the same.
     const bool mip = p_.mode.x == kModeMip, minip = p_.mode.x == kModeMinip;
@@ -377,12 +379,17 @@ class Marcher {
     // the rest of the ray cannot change the result.
     std::uint64_t taken = forEachKeptRun(ray, j, n, kSimdRunMax, leap, keep, [&](int k, int& end) {
       if (simd_) {  // the run (up to the brick's exit) in one vectorised call
-        int folded = reduceRun(simd_volume_, o, d, ray.t0, j, step_, k, end - k, stop_lo, stop_hi, &lo, &hi, &sum);
+        int folded =
+            reduceRun(simd_volume_, o, d, ray.t0, j, step_, k, end - k, stop_lo, stop_hi, &lo, &hi, &sum, &skipped);
         end = k + folded;
         return hi < stop_hi && lo > stop_lo;
       }
       for (int i = k; i < end; ++i) {
         float v = value(ray.origin + (ray.t0 + (float(i) + j) * step_) * ray.direction);
+        if (!std::isfinite(v)) {
+          ++skipped;
+          continue;
+        }
         lo = std::min(lo, v);
         hi = std::max(hi, v);
         sum += v;
@@ -394,7 +401,8 @@ class Marcher {
       return true;
     });
     samples += taken;
-    float v = p_.mode.x == kModeMip ? hi : p_.mode.x == kModeMinip ? lo : float(sum / n);
+    // The mean of the finite samples (NaN, so transparent, when there is none).
+    float v = p_.mode.x == kModeMip ? hi : p_.mode.x == kModeMinip ? lo : float(sum / double(n - skipped));
     glm::vec4 c = tf_.lookup(v);
     return glm::vec4(glm::vec3(c) * c.a, c.a);
   }
@@ -411,7 +419,7 @@ class Marcher {
       // Scalar on purpose: runs end at brick exits, so they are short here, and the
       // vectorised search measured slower (chest isosurface 287 -> 330 ms).
       samples += forEachKeptSample(ray, j, n, [&](int k, float t, glm::vec3 pos) {
-        if (value(pos) < iso) return true;
+        if (!(value(pos) >= iso)) return true;  // below, or not finite (never a hit)
         // The previous lattice sample (taken or skipped: both lie below iso) brackets the hit.
         if (k > 0) t_prev = ray.t0 + (float(k - 1) + j) * step_;
         t_hit = bisect(ray, t_prev, t, iso);

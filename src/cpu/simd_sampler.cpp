@@ -229,7 +229,7 @@ void SampleRun(const SimdVolume& v, const float* origin, const float* direction,
 }
 
 int ReduceRun(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
-              int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum) {
+              int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum, int* skipped) {
   const hn::ScalableTag<float> df;
   const int lanes = int(hn::Lanes(df));
   const Lattice<decltype(df)> lattice(v);
@@ -240,12 +240,15 @@ int ReduceRun(const SimdVolume& v, const float* origin, const float* direction, 
   for (int i = 0; i < count; i += lanes) {
     auto t = ray.T(df, first + i);
     auto value = lattice.Trilinear(ray.X(t), ray.Y(t), ray.Z(t));
+    auto finite = hn::IsFinite(value);  // NaN and ±Inf samples are neither folded nor stop the run
     auto valid = hn::FirstN(df, size_t(count - i));
-    auto stop = hn::And(valid, hn::Or(hn::Ge(value, stop_high), hn::Le(value, stop_low)));
+    auto stop = hn::And(hn::And(valid, finite), hn::Or(hn::Ge(value, stop_high), hn::Le(value, stop_low)));
     if (!hn::AllFalse(df, stop)) {  // fold up to and including the first stopping sample
       folded = i + int(hn::FindFirstTrue(df, stop)) + 1;
       valid = hn::FirstN(df, size_t(folded - i));
     }
+    if (skipped) *skipped += int(hn::CountTrue(df, hn::AndNot(finite, valid)));
+    valid = hn::And(valid, finite);
     low = hn::IfThenElse(valid, hn::Min(low, value), low);
     high = hn::IfThenElse(valid, hn::Max(high, value), high);
     total = hn::Add(total, hn::IfThenElseZero(valid, value));
@@ -317,8 +320,9 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
     auto px = ray.X(t), py = ray.Y(t), pz = ray.Z(t);
     auto value = lattice.Trilinear(px, py, pz);
 
-    // The TF, as TransferTable::lookup.
-    auto x = hn::Min(hn::Max(hn::Mul(hn::Sub(value, tf_lo), tf_scale), zero), tf_last);
+    // The TF, as TransferTable::lookup: a value that is not finite is transparent (entry 0).
+    auto finite = hn::IsFinite(value);
+    auto x = hn::IfThenElseZero(finite, hn::Min(hn::Max(hn::Mul(hn::Sub(value, tf_lo), tf_scale), zero), tf_last));
     auto cell = hn::Min(hn::ConvertTo(di, x), tf_last_cell);
     auto f = hn::Sub(x, hn::ConvertTo(df, cell));
     auto entry = hn::ShiftLeft<2>(cell);
@@ -327,7 +331,7 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
       auto e1 = hn::GatherIndex(df, s.tf_rgba, hn::Add(entry, hn::Set(di, ch + 4)));
       return hn::Add(e0, hn::Mul(hn::Sub(e1, e0), f));
     };
-    VF c[4] = {zero, zero, zero, tf(3)};
+    VF c[4] = {zero, zero, zero, hn::IfThenElseZero(finite, tf(3))};
     // Alpha first: where every sample is transparent, the colour is not read (0 is stored).
     auto visible = hn::And(hn::FirstN(df, size_t(count - i)), hn::Gt(c[3], zero));
     if (hn::AllFalse(df, visible)) {
@@ -442,9 +446,10 @@ void sampleRun(const SimdVolume& volume, const float origin[3], const float dire
 }
 
 int reduceRun(const SimdVolume& volume, const float origin[3], const float direction[3], float t0, float j,
-              float step, int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum) {
+              float step, int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum,
+              int* skipped) {
   return HWY_DYNAMIC_DISPATCH(ReduceRun)(volume, origin, direction, t0, j, step, first, count, stop_lo, stop_hi, lo,
-                                         hi, sum);
+                                         hi, sum, skipped);
 }
 
 int compositeRun(const SimdVolume& volume, const SimdComposite& terms, const float origin[3], const float direction[3],

@@ -34,9 +34,11 @@ void sampleRun(const SimdVolume& volume, const float origin[3], const float dire
 // The minimum, maximum and sum of samples [first, first + count) of the ray (as in
 // sampleRun), folded into *lo, *hi and *sum: MIP, MinIP and average in one pass. Stops
 // after the first sample at or above stop_hi or at or below stop_lo; returns the number
-// of samples folded.
+// of samples folded. Samples that are not finite (NaN, ±Inf) are left out and counted in
+// *skipped (when given).
 int reduceRun(const SimdVolume& volume, const float origin[3], const float direction[3], float t0, float j,
-              float step, int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum);
+              float step, int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum,
+              int* skipped = nullptr);
 
 // What the vectorised composite kernel needs besides the volume: the TF table (as baked,
 // with the step's opacity correction applied) and the Blinn-Phong terms of DESIGN.md §5.

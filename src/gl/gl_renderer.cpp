@@ -9,6 +9,7 @@
 #include "core/blue_noise.h"
 #include "core/empty_space.h"
 #include "core/error.h"
+#include "core/memory_budget.h"
 #include "gl/gl_program.h"
 #include "gl/shaders.h"
 
@@ -38,6 +39,12 @@ TextureFormat textureFormatOf(ScalarType type) {
 std::vector<std::byte> convertForUpload(const Volume& v) {
   std::vector<std::byte> out;
   std::size_t n = std::size_t(v.voxelCount());
+  // The converted copy is held beside the volume: both must fit the memory budget.
+  const std::size_t copy = v.type == ScalarType::i8 ? n : v.type == ScalarType::i16 ? 2 * n
+                           : v.type == ScalarType::u32 || v.type == ScalarType::i32 || v.type == ScalarType::f64 ? 4 * n
+                                                                                                                 : 0;
+  if (const std::string over = overBudget(std::uint64_t(v.byteCount()) + copy); copy > 0 && !over.empty())
+    throw fileError(v.source, "and its converted copy for the GPU " + over);
   if (v.type == ScalarType::i8) {
     out.resize(n);
     auto* dst = reinterpret_cast<std::uint8_t*>(out.data());

@@ -915,7 +915,14 @@ Volume loadSeries(const fs::path& path, const Series& s) {
   for (const PlacedFrame& p : placed) rescaled = rescaled || isRescaled(p.header->frames[p.frame]);
   volume.type = rescaled ? ScalarType::f32 : *stored;
   io::checkedVolumeBytes(source, volume.dims, *stored);
-  volume.data.resize(io::checkedVolumeBytes(source, volume.dims, volume.type));
+  const std::size_t bytes = io::checkedVolumeBytes(source, volume.dims, volume.type);
+  // One file's decoded pixels are held beside the volume while they are copied in.
+  std::size_t largestFile = 0;
+  for (const Header& h : s.headers)
+    largestFile = std::max(largestFile, std::size_t(first.columns) * std::size_t(first.rows) *
+                                            scalarTypeSize(*stored) * h.frames.size());
+  io::requireWithinBudget(source, std::uint64_t(bytes) + largestFile, "the volume and one file's decoded pixels");
+  volume.data.resize(bytes);
 
   const std::size_t sliceVoxels = std::size_t(first.columns) * std::size_t(first.rows);
   const std::size_t storedSliceBytes = sliceVoxels * scalarTypeSize(*stored);

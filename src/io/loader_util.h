@@ -22,31 +22,19 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/memory_budget.h"
 #include "core/volume.h"
 
 namespace voxray::io {
 
-// The most voxel bytes a loader will allocate: 16 GiB or the physical memory, whichever
-// is smaller. A header asking for more is refused before anything is allocated.
-inline std::uint64_t voxelByteBudget() {
-  constexpr std::uint64_t kCap = std::uint64_t(16) << 30;
-  long pages = sysconf(_SC_PHYS_PAGES);
-  long pageSize = sysconf(_SC_PAGE_SIZE);
-  if (pages <= 0 || pageSize <= 0) return kCap;
-  std::uint64_t physical = std::uint64_t(pages);
-  if (physical > kCap / std::uint64_t(pageSize)) return kCap;
-  return std::min(kCap, physical * std::uint64_t(pageSize));
-}
+// The most bytes a loader will allocate for one volume: the memory budget
+// (core/memory_budget.h: half the physical memory unless --max-memory sets it). A header
+// asking for more is refused before anything is allocated.
+inline std::uint64_t voxelByteBudget() { return memoryBudget(); }
 
-inline std::string formatBytes(std::uint64_t bytes) {
-  char text[64];
-  if (bytes >= (std::uint64_t(1) << 30))
-    std::snprintf(text, sizeof text, "%.1f GiB", double(bytes) / double(std::uint64_t(1) << 30));
-  else if (bytes >= (std::uint64_t(1) << 20))
-    std::snprintf(text, sizeof text, "%.1f MiB", double(bytes) / double(std::uint64_t(1) << 20));
-  else
-    std::snprintf(text, sizeof text, "%llu bytes", static_cast<unsigned long long>(bytes));
-  return text;
+// Throws naming `path` unless `bytes` (what the loader will hold at once) fits the budget.
+inline void requireWithinBudget(const std::string& path, std::uint64_t bytes, const std::string& what) {
+  if (const std::string over = overBudget(bytes); !over.empty()) throw fileError(path, what + " " + over);
 }
 
 // dims[0]*dims[1]*dims[2]*sizeof(type) with every dim positive, no overflow and within
@@ -63,7 +51,7 @@ inline std::size_t checkedVolumeBytes(const std::string& path, const std::array<
     if (std::uint64_t(d) > budget / bytes)
       throw fileError(path, "dimensions " + dimsText + " of " + scalarTypeName(type) +
                                 " exceed the memory budget of " + formatBytes(budget) +
-                                "; the header is probably corrupt (or crop the volume first)");
+                                " (--max-memory raises it); the header is probably corrupt, or crop the volume first");
     bytes *= std::uint64_t(d);
   }
   return std::size_t(bytes);

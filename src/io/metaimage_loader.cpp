@@ -212,6 +212,7 @@ Volume loadMetaImage(const std::filesystem::path& path) {
       compressedBytes = std::uint64_t(declared);
     }
     io::requireCompressedCanHold(file, compressedBytes, bytes);
+    io::requireWithinBudget(file, compressedBytes + bytes, "the compressed and the inflated voxels");
     std::vector<std::byte> packed = io::readFileRange(dataPath, dataStart, std::size_t(compressedBytes));
     volume.data = io::inflateExact(packed, bytes, file);
   } else {

@@ -164,6 +164,12 @@ std::vector<std::byte> readVoxels(const std::string& file, const nifti_image& h,
   if (done < bytes)
     throw fileError(file, "truncated: the header declares " + std::to_string(bytes) + " bytes of voxels but only " +
                               std::to_string(done) + " could be read");
+  // A gzip stream that inflates past the declared voxels disagrees with its header (as
+  // io::inflateExact refuses for the other formats); zlib reads one byte further to tell.
+  unsigned char extra = 0;
+  if (gzdirect(stream) == 0 && gzread(stream, &extra, 1) > 0)
+    throw fileError(file, "the compressed data holds more than the " + std::to_string(bytes) +
+                              " bytes of voxels the header declares; the header and the data disagree");
   return data;
 }
 
@@ -196,7 +202,9 @@ Volume loadNifti(const std::filesystem::path& path) {
   if (h.nbyper != int(scalarTypeSize(*nativeType)) || std::uint64_t(h.nvox) != std::uint64_t(bytes / h.nbyper))
     throw fileError(file, "inconsistent header (voxel count or bytes per voxel)");
   const bool rescale = hasRescale(h);
-  if (rescale) io::checkedVolumeBytes(file, dims, ScalarType::f32);
+  if (rescale)  // the stored voxels and their float32 rescale are held at once
+    io::requireWithinBudget(file, bytes + io::checkedVolumeBytes(file, dims, ScalarType::f32),
+                            "the stored voxels and their float32 rescale");
 
   // Does the file hold that many bytes? Exact for .nii; a bound for .nii.gz.
   const bool compressed = io::toLower(path.extension().string()) == ".gz";

@@ -180,6 +180,8 @@ Volume loadNrrd(const std::filesystem::path& path) {
   }
   const std::size_t bytes = io::checkedVolumeBytes(file, dims, *type);
   checkDataFilesCanHold(file, path, *headerIo, bytes, bytes / scalarTypeSize(*type));
+  // teem reads into its own buffer, which is copied into the volume: both are held at once.
+  io::requireWithinBudget(file, 2 * std::uint64_t(bytes), "teem's buffer and the volume's copy of the voxels");
 
   Volume volume;
   volume.dims = dims;

@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "core/error.h"
+#include "io/image_io.h"
 #include "io/png_io.h"
 #include "io/tf_formats.h"
 
@@ -28,25 +29,10 @@ json readJsonFile(const std::filesystem::path& path) {
   }
 }
 
+// The images' temporary-file-and-rename (io/image_io.h), so that a scene or TF file is
+// never left half written either.
 void writeTextFileAtomic(const std::filesystem::path& path, const std::string& text) {
-  std::filesystem::path tmp = path;
-  tmp += ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary);
-    if (!out) throw fileError(path.string(), "cannot write");
-    out << text;
-    if (!out.flush()) {
-      out.close();
-      std::filesystem::remove(tmp);
-      throw fileError(path.string(), "writing failed");
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    throw fileError(path.string(), "cannot move the file into place: " + ec.message());
-  }
+  writeStreamAtomic(path, "file", [&](std::FILE* f) { return std::fwrite(text.data(), 1, text.size(), f) == text.size(); });
 }
 
 bool isSceneFile(const std::filesystem::path& input) { return input.extension() == ".json" && input.filename() != "index.json"; }

@@ -209,6 +209,7 @@ Volume loadVtkLegacy(const std::filesystem::path& path) {
   if (std::uint64_t(pointCount) != count)
     throw fileError(file, "POINT_DATA " + std::to_string(pointCount) + " does not match DIMENSIONS (" +
                               std::to_string(count) + " points)");
+  io::requireWithinBudget(file, bytes.size() + dataBytes, "the file's text and its voxels");
   volume.dims = dims;
   volume.type = *type;
   if (binary) {

@@ -135,7 +135,9 @@ Volume loadVtkJs(const std::filesystem::path& folderOrIndex) {
     const std::filesystem::path gzPath = dataDir / (id + ".gz");
     const std::filesystem::path rawPath = dataDir / id;
     if (std::filesystem::is_regular_file(gzPath, ec)) {
-      io::requireCompressedCanHold(file, io::fileSize(gzPath), bytes);
+      const std::uint64_t packedBytes = io::fileSize(gzPath);
+      io::requireCompressedCanHold(file, packedBytes, bytes);
+      io::requireWithinBudget(file, packedBytes + bytes, "the compressed and the inflated voxels");
       const std::vector<std::byte> packed = io::readWholeFile(gzPath, io::voxelByteBudget());
       volume.data = io::inflateExact(packed, bytes, gzPath.string());
     } else if (std::filesystem::is_regular_file(rawPath, ec)) {

@@ -36,7 +36,7 @@ Image SceneRenderer::render(const Scene& scene_in, RenderStats* stats, std::vect
   Scene scene = scene_in;
   resolveTransferFunction(scene.tf, warnings);
   TransferTable table = bakeTransferFunction(scene.tf, volume_.range);
-  RenderParams params = makeRenderParams(scene, volume_);
+  RenderParams params = makeRenderParams(scene, volume_, warnings);
   if (!gl_) return renderCpu(volume_, params, table, threads_, stats);
   gl_->renderer.setTransferFunction(table, params);
   GlStats gl_stats;

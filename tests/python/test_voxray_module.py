@@ -219,5 +219,30 @@ class RenderTest(unittest.TestCase):
             voxray.save_png(os.path.join(tempfile.gettempdir(), "x.png"), np.zeros((2, 2), np.uint8))
 
 
+class MemoryBudgetTest(unittest.TestCase):
+    def tearDown(self):
+        voxray.set_max_memory(None)
+
+    def test_budget_refuses_a_volume_and_a_picture_and_none_restores_it(self):
+        default = voxray.max_memory()
+        voxray.set_max_memory("1M")
+        self.assertEqual(voxray.max_memory(), 1 << 20)
+        sample = os.path.join(SOURCE, "data", "lidc2-chest-ct.nrrd")  # 256 x 256 x 133 uint8: 8.3 MiB
+        with self.assertRaises(voxray.Error) as caught:
+            voxray.load(sample)
+        self.assertIn("memory budget of 1.0 MiB", str(caught.exception))
+        self.assertIn(sample, str(caught.exception))
+        block = np.ones((4, 4, 4), np.float32)
+        with self.assertRaises(voxray.Error) as caught:  # 256 x 256 x 32 bytes = 2 MiB
+            voxray.render(block, {"image": {"width": 256, "height": 256}})
+        self.assertIn("memory budget", str(caught.exception))
+        self.assertEqual(voxray.render(block, {"image": {"width": 8, "height": 8}}).shape, (8, 8, 4))
+        voxray.set_max_memory(None)
+        self.assertEqual(voxray.max_memory(), default)
+        for bad in ("", "12X", "-1", "1.5G", "0"):
+            with self.assertRaises(voxray.Error):
+                voxray.set_max_memory(bad)
+
+
 if __name__ == "__main__":
     unittest.main()

@@ -90,7 +90,12 @@ float valueExact(vec3 p) {
   return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z) * u_valueScale + u_valueOffset;
 }
 
+// A value that is not finite (from NaN or Inf voxels of a float volume) is transparent,
+// as in TransferTable::lookup, and is left out of MIP, MinIP, average and accumulate.
+bool finite(float v) { return !isnan(v) && !isinf(v); }
+
 vec4 lookup(sampler2D table, float v) {
+  if (!finite(v)) return vec4(0.0);
   float u = clamp((v - P.tfRange.x) * P.tfRange.z, 0.0, 1.0);
   return texture(table, vec2((u * float(kTfSize - 1) + 0.5) / float(kTfSize), 0.5));
 }
@@ -249,7 +254,8 @@ vec4 accumulate(float j) {
       }
     }
     ++g_samples;
-    float s = clamp((sampleAt(t) - P.tfRange.x) * P.tfRange.z, 0.0, 1.0);
+    float v = sampleAt(t);
+    float s = finite(v) ? clamp((v - P.tfRange.x) * P.tfRange.z, 0.0, 1.0) : 0.0;
     acc += P.march.z * (1.0 - acc) * s;
     if (acc >= P.march.x) break;
   }
@@ -260,6 +266,7 @@ vec4 reduce(float j) {
   int n = sampleCount(j);
   if (n == 0) return vec4(0.0);
   float lo = 1.0 / 0.0, hi = -1.0 / 0.0, sum = 0.0;
+  int skipped = 0;
   // MIP skips a brick whose maximum cannot raise the running maximum, MinIP one whose
   // minimum cannot lower the running minimum: the result is exactly the same.
   bool mip = P.mode.x == kModeMip, minip = P.mode.x == kModeMinip;
@@ -279,6 +286,10 @@ vec4 reduce(float j) {
     }
     ++g_samples;
     float v = sampleAt(t);
+    if (!finite(v)) {
+      ++skipped;
+      continue;
+    }
     lo = min(lo, v);
     hi = max(hi, v);
     sum += v;
@@ -286,7 +297,8 @@ vec4 reduce(float j) {
     // the rest of the ray cannot change the result.
     if (mip ? hi >= P.dataRange.y : minip && lo <= P.dataRange.x) break;
   }
-  float v = P.mode.x == kModeMip ? hi : P.mode.x == kModeMinip ? lo : sum / float(n);
+  if (skipped == n) return vec4(0.0);  // no finite sample: transparent (the CPU's mean is NaN)
+  float v = P.mode.x == kModeMip ? hi : P.mode.x == kModeMinip ? lo : sum / float(n - skipped);
   vec4 c = lookup(u_tf, v);
   return vec4(c.rgb * c.a, c.a);
 }
