@@ -336,6 +336,18 @@ TEST(NrrdRoundTrip, TrailingBytesAreIgnoredQuietly) {
   expectPattern(v, ScalarType::i16);
 }
 
+// teem inflates a gzip NRRD into a buffer of the declared size and stops there: a stream
+// that holds more (here 1000 bytes more) gives the declared voxels, nothing is read past them.
+TEST(NrrdRoundTrip, GzipStreamLongerThanDeclaredStopsAtTheDeclaredSize) {
+  TempDir dir;
+  writeFile(dir / "v.nrrd", concat(toBytes(nrrdHeader("short", "gzip", "endian: little\n\n")),
+                                   deflateBytes(concat(patternBytes<std::int16_t>(false), Bytes(1000, 7)), true)));
+  ::testing::internal::CaptureStderr();
+  Volume v = loadNrrd(dir / "v.nrrd");
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
+  expectPattern(v, ScalarType::i16);
+}
+
 TEST(NrrdRoundTrip, GzipBigEndianFloat) {
   TempDir dir;
   std::string header = nrrdHeader("float", "gzip",
