@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include <nlohmann/json.hpp>
+#include <tiffio.h>
 
 #include "core/error.h"
 #include "core/memory_budget.h"
@@ -27,6 +28,26 @@ namespace {
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 constexpr float kInf = std::numeric_limits<float>::infinity();
+
+// A stack of `pages` uint16 pages of w x h pixels, all 7.
+void writeTiffStack(const std::filesystem::path& path, int w, int h, int pages) {
+  TIFF* tif = TIFFOpen(path.c_str(), "w");
+  ASSERT_NE(tif, nullptr) << path;
+  std::vector<std::uint16_t> row(std::size_t(w), 7);
+  for (int page = 0; page < pages; ++page) {
+    TIFFSetField(tif, TIFFTAG_IMAGEWIDTH, w);
+    TIFFSetField(tif, TIFFTAG_IMAGELENGTH, h);
+    TIFFSetField(tif, TIFFTAG_BITSPERSAMPLE, 16);
+    TIFFSetField(tif, TIFFTAG_SAMPLESPERPIXEL, 1);
+    TIFFSetField(tif, TIFFTAG_SAMPLEFORMAT, SAMPLEFORMAT_UINT);
+    TIFFSetField(tif, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
+    TIFFSetField(tif, TIFFTAG_PLANARCONFIG, PLANARCONFIG_CONTIG);
+    TIFFSetField(tif, TIFFTAG_ROWSPERSTRIP, h);
+    for (int y = 0; y < h; ++y) TIFFWriteScanline(tif, row.data(), std::uint32_t(y), 0);
+    TIFFWriteDirectory(tif);
+  }
+  TIFFClose(tif);
+}
 
 // Restores the default budget when a test ends, however it ends.
 struct BudgetScope {
@@ -132,6 +153,16 @@ TEST(MemoryBudget, EveryLoaderRefusesAVolumeOverTheBudgetAndTakesOneAtIt) {
   {
     BudgetScope scope(mhaBytes);
     EXPECT_EQ(loadVolume(dir / "v.mha").byteCount(), mhaBytes);
+  }
+  writeTiffStack(dir / "v.tif", 64, 32, 5);
+  const std::uint64_t tiffBytes = 64 * 32 * 5 * 2;
+  {
+    BudgetScope scope(tiffBytes - 1);
+    expectLoadError([&] { loadVolume(dir / "v.tif"); }, dir / "v.tif", "memory budget of " + formatBytes(tiffBytes - 1));
+  }
+  {
+    BudgetScope scope(tiffBytes);
+    EXPECT_EQ(loadVolume(dir / "v.tif").byteCount(), tiffBytes);
   }
   // NRRD: teem's buffer and the volume's copy are held at once, so twice the voxels.
   const std::filesystem::path nrrd = std::filesystem::path(VOXRAY_SOURCE_DIR) / "data/lidc2-chest-ct.nrrd";

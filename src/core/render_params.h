@@ -46,9 +46,11 @@ struct alignas(16) RenderParams {
 // after that many iterations: a longer ray would stop early on GL and the renderers would
 // disagree.
 inline constexpr int kMaxSamplesPerRay = 60000;
-// Bytes per pixel a picture needs at once: the RGBA float image and its copy for the file
-// (up to 16 bytes, EXR). A size over the memory budget is refused before allocating.
-inline constexpr int kImageBytesPerPixel = 32;
+// Bytes per pixel a picture may need at once, an upper bound for both renderers: GL holds
+// its RGBA32F target, the rows read back and the image (16 bytes each) and two 4-byte
+// sample counters (56); the CPU the image and its 8- or 16-bit copy for the file (24). A
+// size over the memory budget is refused before anything is allocated.
+inline constexpr int kImageBytesPerPixel = 64;
 
 // Resolves defaults that depend on the volume (camera fit, ranges, unit distance)
 // and converts everything to the spaces the marcher works in. Throws Error when the

@@ -233,7 +233,7 @@ class MemoryBudgetTest(unittest.TestCase):
         self.assertIn("memory budget of 1.0 MiB", str(caught.exception))
         self.assertIn(sample, str(caught.exception))
         block = np.ones((4, 4, 4), np.float32)
-        with self.assertRaises(voxray.Error) as caught:  # 256 x 256 x 32 bytes = 2 MiB
+        with self.assertRaises(voxray.Error) as caught:  # 256 x 256 x 64 bytes = 4 MiB
             voxray.render(block, {"image": {"width": 256, "height": 256}})
         self.assertIn("memory budget", str(caught.exception))
         self.assertEqual(voxray.render(block, {"image": {"width": 8, "height": 8}}).shape, (8, 8, 4))
