@@ -187,6 +187,8 @@ TEST_F(Cli, BadMaxMemoryIsOneErrorLineNamingTheValue) {
   for (const char* bad : {"lots", "0", "1.5G", "12X", "99999999999999999999999"})
     expectFailure("render '" + kSample + "' -o '" + (dir_ / "out.png").string() + "' --max-memory " + bad, 1,
                   std::string("--max-memory '") + bad + "'");
+  expectFailure("info '" + kSample + "' --max-memory 2Q", 1, "--max-memory '2Q'");
+  expectFailure("view '" + kSample + "' --max-memory 2Q", 1, "--max-memory '2Q'");  // before any window opens
 }
 
 // A picture whose buffers exceed the budget is refused before rendering, as is a --size

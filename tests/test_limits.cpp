@@ -300,6 +300,31 @@ TEST(OddVolumes, NanAndInfVoxelsAreTransparentOnEveryPath) {
   }
 }
 
+// Shading next to NaN voxels: a visible sample whose gradient reads a NaN voxel gets a zero
+// normal (ambient light only), never a NaN colour, on the vectorised kernel, the scalar
+// marcher and GL alike.
+TEST(OddVolumes, ShadingNextToNanVoxelsStaysFinite) {
+  Volume v = proceduralVolume({16, 12, 10}, [](int i, int j, int k) {
+    if (i == 8 && j >= 4 && j <= 7) return kNaN;
+    return float(10 * i + 3 * j + k);
+  });
+  Scene s;
+  s.image.width = s.image.height = 24;
+  s.render.jitter = false;
+  s.shading.enabled = true;
+  s.shading.specular = 0.5;
+  s.tf.opacity_points = {{0.0, 0.05}, {200.0, 0.3}};
+  Image f32 = render(v, s), f64 = render(asFloat64(v), s);
+  for (std::size_t i = 0; i < f32.pixels.size(); ++i) {
+    for (int c = 0; c < 4; ++c) ASSERT_TRUE(std::isfinite(f32.pixels[i][c])) << "pixel " << i;
+    ASSERT_NEAR(glm::length(f32.pixels[i] - f64.pixels[i]), 0.0f, 1e-3f) << "pixel " << i;
+  }
+  if (glRenderer()) {
+    Image gl = renderGl(v, s);
+    EXPECT_GT(psnr(toRgba8(gl), toRgba8(f32)), 40.0);
+  }
+}
+
 // MIP, MinIP, average and accumulate leave the non-finite samples out: a ramp v = i along x
 // with +Inf at x = 12 and NaN at x = 15, sampled at s = k + 0.75 (value s where finite).
 TEST(OddVolumes, MipMinipAverageAndAccumulateSkipNonFiniteSamples) {
