@@ -199,6 +199,9 @@ TEST_F(Cli, HugeImagesAreRefusedWithAMessage) {
   expectFailure("render '" + kSample + out + " --size 4096x4096 --max-memory 256M", 1, "image 4096 x 4096");
   CommandResult r = voxray("render '" + kSample + out + " --size 4096x4096 --max-memory 256M");
   EXPECT_NE(r.err.find("memory budget of 256.0 MiB"), std::string::npos) << r.err;
+  // Checked before the volume is read: a volume header over the budget too is not reached.
+  std::string big = write("big.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2048 1024 1024\nencoding: raw\n\n");
+  expectFailure("render '" + big + out + " --size 4096x4096 --max-memory 256M", 1, "image 4096 x 4096");
 }
 
 // A tiny step on a thin box: one warning line, and the render still finishes.

@@ -207,6 +207,7 @@ int runRender(const RenderOptions& opt) {
     scene.image.width = w;
     scene.image.height = h;
   }
+  checkImageBudget(scene);  // before the volume is read (and uploaded)
   Volume volume = loadVolume(scene.volume);
   // For gl the EGL context and the volume upload are made once and serve every frame.
   SceneRenderer renderer(volume, parseRendererKind(opt.renderer), opt.threads);

@@ -48,7 +48,8 @@ double longestChord(const Volume& volume) {
   return longest;
 }
 
-// The picture's buffers (RGBA float, then its copy for the file) must fit the memory budget.
+}  // namespace
+
 void checkImageBudget(const Scene& scene) {
   const std::uint64_t pixels = std::uint64_t(scene.image.width) * std::uint64_t(scene.image.height);
   if (const std::string over = overBudget(pixels * kImageBytesPerPixel); !over.empty())
@@ -56,8 +57,6 @@ void checkImageBudget(const Scene& scene) {
                 std::to_string(kImageBytesPerPixel) + " bytes a pixel): its buffers " + over +
                 "; render a smaller --size");
 }
-
-}  // namespace
 
 RenderParams makeRenderParams(const Scene& scene, const Volume& volume, std::vector<std::string>* warnings) {
   checkImageBudget(scene);

@@ -52,6 +52,10 @@ inline constexpr int kMaxSamplesPerRay = 60000;
 // size over the memory budget is refused before anything is allocated.
 inline constexpr int kImageBytesPerPixel = 64;
 
+// Throws Error when the picture's buffers (kImageBytesPerPixel a pixel) exceed the memory
+// budget. makeRenderParams checks it too; a front end may call it before loading the volume.
+void checkImageBudget(const Scene& scene);
+
 // Resolves defaults that depend on the volume (camera fit, ranges, unit distance)
 // and converts everything to the spaces the marcher works in. Throws Error when the
 // picture would not fit the memory budget; a step raised to kMaxSamplesPerRay adds a
