@@ -4,7 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <csignal>
+#include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <filesystem>
 #include <random>
 
@@ -108,6 +111,40 @@ TEST(ImageIo, AFailedWriteKeepsTheOldFileAndLeavesNoTemporary) {
   EXPECT_EQ(files, 1);
   test::expectLoadError([&] { writeExrAtomic(dir / "no-such-dir" / "a.exr", Image(2, 2)); }, dir / "no-such-dir" / "a.exr",
                         "output folder");
+}
+
+// Ended by SIGTERM half way through writing (the writer raises it itself, so the signal
+// surely falls inside the write), a process with removeTemporaryOnSignal leaves neither the
+// output nor the temporary file, and dies of the signal as it would have.
+TEST(ImageIo, ASignalDuringTheWriteRemovesTheTemporary) {
+  TempDir dir;
+  const fs::path out = dir / "sig.png";
+  EXPECT_EXIT(
+      {
+        removeTemporaryOnSignal();
+        writeFileAtomic(out, "PNG", [](const fs::path& tmp) {
+          std::ofstream(tmp) << "half a PNG";
+          std::raise(SIGTERM);
+        });
+        std::_Exit(0);
+      },
+      ::testing::KilledBySignal(SIGTERM), "");
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir.path()), fs::directory_iterator{}), 0);
+  // Without the handler the same kill leaves the hidden temporary (and still no output).
+  EXPECT_EXIT(
+      {
+        std::signal(SIGTERM, SIG_DFL);
+        writeFileAtomic(out, "PNG", [](const fs::path& tmp) {
+          std::ofstream(tmp) << "half a PNG";
+          std::raise(SIGTERM);
+        });
+        std::_Exit(0);
+      },
+      ::testing::KilledBySignal(SIGTERM), "");
+  EXPECT_FALSE(fs::exists(out));
+  int files = 0;
+  for (const auto& e : fs::directory_iterator(dir.path())) files += e.path().filename().string().rfind(".sig.png.tmp", 0) == 0;
+  EXPECT_EQ(files, 1);
 }
 
 // Scene and TF files go through the same temporary file: a rename that fails (the target

@@ -242,6 +242,7 @@ int runRender(const RenderOptions& opt) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  removeTemporaryOnSignal();  // Ctrl-C or kill during a write leaves no temporary file
   CLI::App app{"voxray: ray-marching volume renderer"};
   app.require_subcommand(1);
 

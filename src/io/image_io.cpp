@@ -12,6 +12,7 @@
 
 #include <cerrno>
 #include <csetjmp>
+#include <csignal>
 #include <cstring>
 #include <exception>
 
@@ -28,6 +29,36 @@ std::optional<ImageFormat> imageFormatFor(const std::filesystem::path& path, int
   return std::nullopt;
 }
 
+namespace {
+
+// The temporary file being written, for the signal handler (which may only read it): the
+// name is stored before the flag is set, and the flag cleared before the name changes.
+char g_temporary[4096];
+volatile std::sig_atomic_t g_temporary_set = 0;
+
+extern "C" void removeTemporaryAndDie(int signal) {
+  if (g_temporary_set) ::unlink(g_temporary);
+  std::signal(signal, SIG_DFL);
+  std::raise(signal);
+}
+
+// Marks `tmp` as the write in progress while it lives.
+struct TemporaryInProgress {
+  explicit TemporaryInProgress(const std::filesystem::path& tmp) {
+    const std::string& name = tmp.native();
+    if (name.size() >= sizeof g_temporary) return;
+    std::memcpy(g_temporary, name.c_str(), name.size() + 1);
+    g_temporary_set = 1;
+  }
+  ~TemporaryInProgress() { g_temporary_set = 0; }
+};
+
+}  // namespace
+
+void removeTemporaryOnSignal() {
+  for (int signal : {SIGINT, SIGTERM, SIGHUP}) std::signal(signal, removeTemporaryAndDie);
+}
+
 void writeFileAtomic(const std::filesystem::path& path, const std::string& what,
                      const std::function<void(const std::filesystem::path& tmp)>& write) {
   std::filesystem::path dir = path.parent_path().empty() ? std::filesystem::path(".") : path.parent_path();
@@ -39,6 +70,7 @@ void writeFileAtomic(const std::filesystem::path& path, const std::string& what,
   tmp_name += ".tmp";
   tmp_name += std::to_string(::getpid());
   const std::filesystem::path tmp = dir / tmp_name;
+  TemporaryInProgress in_progress(tmp);
   try {
     write(tmp);
   } catch (...) {

@@ -38,4 +38,11 @@ void writeFileAtomic(const std::filesystem::path& path, const std::string& what,
 void writeStreamAtomic(const std::filesystem::path& path, const std::string& what,
                        const std::function<bool(std::FILE* stream)>& write);
 
+// From now on SIGINT, SIGTERM and SIGHUP first remove the temporary file of a write in
+// progress, then end the process as the signal would (Ctrl-C during a write leaves no
+// hidden partial file either). For programs (the CLI); a library such as the Python module
+// leaves the signals alone. SIGKILL cannot be caught: it can leave the temporary, never a
+// partial file under the output's name.
+void removeTemporaryOnSignal();
+
 }  // namespace voxray
