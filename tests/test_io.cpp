@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/memory_budget.h"
 #include "core/volume.h"
 #include "io/compression.h"
 #include "io/load_volume.h"
@@ -519,6 +520,13 @@ TEST(NiftiRoundTrip, ScaleSlopeConvertsToFloat) {
   o.inter = 0.0f;
   writeFile(dir / "w.nii", concat(niftiHeader(o), patternBytes<std::uint8_t>(false)));
   expectPattern(loadNifti(dir / "w.nii"), ScalarType::u8);
+  // The stored bytes and their float32 rescale are held at once: both count against the
+  // memory budget (5 x 4 x 3 voxels: 60 + 240 bytes).
+  setMemoryBudget(60 + 240 - 1);
+  expectLoadError([&] { loadNifti(dir / "v.nii"); }, dir / "v.nii", "the stored voxels and their float32 rescale need");
+  setMemoryBudget(60 + 240);
+  expectPattern(loadNifti(dir / "v.nii"), ScalarType::f32, 0.0, 2.0, -5.0);
+  setMemoryBudget(0);
 }
 
 TEST(NiftiRoundTrip, NanIsKeptAndSkippedByTheRange) {
