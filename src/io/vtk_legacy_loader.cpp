@@ -127,9 +127,10 @@ void parseAsciiValues(const std::string& file, Cursor& cursor, std::size_t count
 
 Volume loadVtkLegacy(const std::filesystem::path& path) {
   const std::string file = path.string();
-  // An ASCII file needs at least 2 bytes per voxel, so a file larger than twice the budget
-  // cannot be a volume we accept.
-  const std::vector<std::byte> bytes = io::readWholeFile(path, 2 * io::voxelByteBudget() + (1 << 20));
+  // The file's bytes and the voxels are held at once and must fit the budget together, so
+  // a file larger than the budget is refused before it is read.
+  io::requireWithinBudget(file, io::fileSize(path), "the file's bytes");
+  const std::vector<std::byte> bytes = io::readWholeFile(path, io::voxelByteBudget());
   Cursor cursor(file, bytes);
 
   const std::string magic = cursor.line();
