@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/memory_budget.h"
 #include "core/volume.h"
 #include "io/compression.h"
 #include "io/load_volume.h"
@@ -336,6 +337,18 @@ TEST(NrrdRoundTrip, TrailingBytesAreIgnoredQuietly) {
   expectPattern(v, ScalarType::i16);
 }
 
+// teem inflates a gzip NRRD into a buffer of the declared size and stops there: a stream
+// that holds more (here 1000 bytes more) gives the declared voxels, nothing is read past them.
+TEST(NrrdRoundTrip, GzipStreamLongerThanDeclaredStopsAtTheDeclaredSize) {
+  TempDir dir;
+  writeFile(dir / "v.nrrd", concat(toBytes(nrrdHeader("short", "gzip", "endian: little\n\n")),
+                                   deflateBytes(concat(patternBytes<std::int16_t>(false), Bytes(1000, 7)), true)));
+  ::testing::internal::CaptureStderr();
+  Volume v = loadNrrd(dir / "v.nrrd");
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
+  expectPattern(v, ScalarType::i16);
+}
+
 TEST(NrrdRoundTrip, GzipBigEndianFloat) {
   TempDir dir;
   std::string header = nrrdHeader("float", "gzip",
@@ -507,6 +520,13 @@ TEST(NiftiRoundTrip, ScaleSlopeConvertsToFloat) {
   o.inter = 0.0f;
   writeFile(dir / "w.nii", concat(niftiHeader(o), patternBytes<std::uint8_t>(false)));
   expectPattern(loadNifti(dir / "w.nii"), ScalarType::u8);
+  // The stored bytes and their float32 rescale are held at once: both count against the
+  // memory budget (5 x 4 x 3 voxels: 60 + 240 bytes).
+  setMemoryBudget(60 + 240 - 1);
+  expectLoadError([&] { loadNifti(dir / "v.nii"); }, dir / "v.nii", "the stored voxels and their float32 rescale need");
+  setMemoryBudget(60 + 240);
+  expectPattern(loadNifti(dir / "v.nii"), ScalarType::f32, 0.0, 2.0, -5.0);
+  setMemoryBudget(0);
 }
 
 TEST(NiftiRoundTrip, NanIsKeptAndSkippedByTheRange) {
@@ -581,6 +601,20 @@ TEST(NiftiRoundTrip, Nifti2Uint16WithQform) {
   expectVec(v.spacing, {1.25, 1.5, 2.0});
   expectVec(v.origin, {1, 2, 3});
   expectDirection(v, glm::dmat3(glm::dvec3(1, 0, 0), glm::dvec3(0, 1, 0), glm::dvec3(0, 0, -1)));
+}
+
+// A .nii.gz whose stream inflates to more than the header's voxels is refused (the plain
+// .nii keeps accepting trailing bytes, as the other raw formats do); the exact size loads.
+TEST(NiftiBadInput, GzipStreamLongerThanTheHeaderDeclaresIsRefused) {
+  TempDir dir;
+  NiftiOptions o;
+  const Bytes voxels = patternBytes<std::int16_t>(false);
+  writeFile(dir / "exact.nii.gz", deflateBytes(concat(niftiHeader(o), voxels), true));
+  expectPattern(loadVolume(dir / "exact.nii.gz"), ScalarType::i16);
+  writeFile(dir / "long.nii.gz", deflateBytes(concat(niftiHeader(o), concat(voxels, Bytes(1, 0))), true));
+  expectLoadError([&] { loadNifti(dir / "long.nii.gz"); }, dir / "long.nii.gz", "holds more than the");
+  writeFile(dir / "long.nii", concat(niftiHeader(o), concat(voxels, Bytes(16, 0))));
+  expectPattern(loadVolume(dir / "long.nii"), ScalarType::i16);
 }
 
 TEST(NiftiBadInput, EachFailureIsOneLineNamingTheFile) {
