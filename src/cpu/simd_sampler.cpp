@@ -235,12 +235,14 @@ int ReduceRun(const SimdVolume& v, const float* origin, const float* direction, 
   const Lattice<decltype(df)> lattice(v);
   const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
   const auto stop_low = hn::Set(df, stop_lo), stop_high = hn::Set(df, stop_hi);
+  const bool floats = v.type == ScalarType::f32;
   auto low = hn::Set(df, *lo), high = hn::Set(df, *hi), total = hn::Zero(df);
   int folded = count;
   for (int i = 0; i < count; i += lanes) {
     auto t = ray.T(df, first + i);
     auto value = lattice.Trilinear(ray.X(t), ray.Y(t), ray.Z(t));
-    auto finite = hn::IsFinite(value);  // NaN and ±Inf samples are neither folded nor stop the run
+    // NaN and ±Inf samples (only float voxels have them) are neither folded nor stop the run.
+    auto finite = floats ? hn::IsFinite(value) : hn::FirstN(df, size_t(lanes));
     auto valid = hn::FirstN(df, size_t(count - i));
     auto stop = hn::And(hn::And(valid, finite), hn::Or(hn::Ge(value, stop_high), hn::Le(value, stop_low)));
     if (!hn::AllFalse(df, stop)) {  // fold up to and including the first stopping sample
@@ -307,6 +309,7 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
   const Lattice<decltype(df)> lattice(v);
   const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
   const bool rows = s.gradient_h == 1.0f && lattice.rows;
+  const bool floats = v.type == ScalarType::f32;  // only float voxels can be NaN or Inf
   const auto zero = hn::Zero(df), one = hn::Set(df, 1.0f);
   const auto tf_lo = hn::Set(df, s.tf_lo), tf_scale = hn::Set(df, s.tf_scale);
   const auto tf_last = hn::Set(df, float(s.tf_size - 1));
@@ -332,7 +335,7 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
     auto value = lattice.Trilinear(px, py, pz);
 
     // The TF, as TransferTable::lookup: a value that is not finite is transparent (entry 0).
-    auto finite = hn::IsFinite(value);
+    auto finite = floats ? hn::IsFinite(value) : hn::FirstN(df, size_t(lanes));
     auto x = hn::IfThenElseZero(finite, hn::Min(hn::Max(hn::Mul(hn::Sub(value, tf_lo), tf_scale), zero), tf_last));
     auto cell = hn::Min(hn::ConvertTo(di, x), tf_last_cell);
     auto f = hn::Sub(x, hn::ConvertTo(df, cell));

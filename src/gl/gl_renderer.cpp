@@ -87,7 +87,7 @@ struct GlRenderer::State {
   GLuint framebuffer = 0, color = 0;
   int width = 0, height = 0, frames = 0;
   TextureFormat format{};
-  GLint frame_location = -1, scale_location = -1, offset_location = -1;
+  GLint frame_location = -1, scale_location = -1, offset_location = -1, float_location = -1;
 };
 
 GlRenderer::GlRenderer() : state_(std::make_unique<State>()) {
@@ -99,6 +99,7 @@ GlRenderer::GlRenderer() : state_(std::make_unique<State>()) {
   s.frame_location = glGetUniformLocation(s.program, "u_frame");
   s.scale_location = glGetUniformLocation(s.program, "u_valueScale");
   s.offset_location = glGetUniformLocation(s.program, "u_valueOffset");
+  s.float_location = glGetUniformLocation(s.program, "u_floatVolume");
   glCreateVertexArrays(1, &s.vao);
   glCreateBuffers(1, &s.params_buffer);
   glNamedBufferStorage(s.params_buffer, sizeof(RenderParams), nullptr, GL_DYNAMIC_STORAGE_BIT);
@@ -229,6 +230,7 @@ void GlRenderer::addFrame(const RenderParams& params, int frame) {
   glUniform1i(s.frame_location, frame);
   glUniform1f(s.scale_location, s.format.scale);
   glUniform1f(s.offset_location, s.format.offset);
+  glUniform1i(s.float_location, s.format.internal_format == GL_R32F ? 1 : 0);
   glBindBufferBase(GL_UNIFORM_BUFFER, 0, s.params_buffer);
   glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, s.sample_buffer);
   glBindTextureUnit(0, s.volume);

@@ -49,6 +49,7 @@ layout(binding = 4) uniform usampler3D u_occupancy;  // 1 per 8^3 brick that may
 layout(binding = 5) uniform sampler3D u_brickRange;  // min, max of each brick (with apron)
 uniform float u_valueScale;
 uniform float u_valueOffset;
+uniform bool u_floatVolume;  // only a float texture holds NaN or Inf: the checks below skip otherwise
 uniform int u_frame;
 
 layout(location = 0) out vec4 o_color;
@@ -92,7 +93,7 @@ float valueExact(vec3 p) {
 
 // A value that is not finite (from NaN or Inf voxels of a float volume) is transparent,
 // as in TransferTable::lookup, and is left out of MIP, MinIP, average and accumulate.
-bool finite(float v) { return !isnan(v) && !isinf(v); }
+bool finite(float v) { return !u_floatVolume || (!isnan(v) && !isinf(v)); }
 
 vec4 lookup(sampler2D table, float v) {
   if (!finite(v)) return vec4(0.0);
