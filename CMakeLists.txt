@@ -17,6 +17,25 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 add_compile_options(-Wall -Wextra)
 
+# VOXRAY_SANITIZE: a sanitizer build for scripts/sanitize (docs/RELIABILITY.md).
+#   address,undefined  AddressSanitizer + UndefinedBehaviorSanitizer, a UBSan finding aborts
+#   thread             ThreadSanitizer
+# Every voxray target is instrumented; the system libraries (TBB, GDCM, teem, libtiff, Mesa...)
+# are not. The Python module is left out of a sanitizer build: an instrumented extension cannot
+# be loaded into Debian's uninstrumented interpreter without preloading the runtime.
+set(VOXRAY_SANITIZE "" CACHE STRING "Sanitizers for every voxray target: address,undefined or thread (empty: none)")
+if(VOXRAY_SANITIZE)
+  if(NOT VOXRAY_SANITIZE MATCHES "^(address,undefined|undefined,address|address|undefined|thread)$")
+    message(FATAL_ERROR "VOXRAY_SANITIZE must be address,undefined or thread, not '${VOXRAY_SANITIZE}'")
+  endif()
+  set(VOXRAY_SANITIZER_FLAGS -fsanitize=${VOXRAY_SANITIZE} -fno-omit-frame-pointer)
+  if(VOXRAY_SANITIZE MATCHES "undefined")
+    list(APPEND VOXRAY_SANITIZER_FLAGS -fno-sanitize-recover=undefined)
+  endif()
+  add_compile_options(${VOXRAY_SANITIZER_FLAGS})
+  add_link_options(${VOXRAY_SANITIZER_FLAGS})
+endif()
+
 find_package(TBB REQUIRED)
 find_package(CLI11 REQUIRED)
 include(cmake/IoDependencies.cmake)
@@ -90,6 +109,17 @@ target_compile_definitions(voxray_tests PRIVATE
 add_dependencies(voxray_tests voxray)
 include(GoogleTest)
 gtest_discover_tests(voxray_tests DISCOVERY_TIMEOUT 60)
+if(VOXRAY_SANITIZE STREQUAL "thread")
+  # The tests that render on several threads (oneTBB tiles), alone: what scripts/sanitize runs
+  # under ThreadSanitizer, without building every other test and the CLI.
+  add_executable(voxray_threaded_tests tests/test_render.cpp tests/test_simd.cpp tests/test_empty_space.cpp)
+  target_link_libraries(voxray_threaded_tests PRIVATE voxray_cpu voxray_core GTest::gtest_main TBB::tbb
+                        PNG::PNG OpenEXR::OpenEXR)
+  target_compile_definitions(voxray_threaded_tests PRIVATE
+    VOXRAY_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+    VOXRAY_SHARED_DATA="${CMAKE_CURRENT_SOURCE_DIR}/../shared/data"
+    VOXRAY_EXE="$<TARGET_FILE:voxray>")
+endif()
 
 # bench: repeated renders in one process (see bench/README.md).
 add_executable(voxray_bench bench/voxray_bench.cpp)
@@ -101,6 +131,10 @@ target_link_libraries(bare_loop PRIVATE voxray_io voxray_cpu CLI11::CLI11 TBB::t
 # render: one scene -> picture path (CPU or GL) shared by the CLI and the Python module.
 add_library(voxray_render STATIC src/render/scene_renderer.cpp)
 target_link_libraries(voxray_render PUBLIC voxray_cpu voxray_io voxray_core PRIVATE voxray_gl)
+
+if(VOXRAY_SANITIZE)
+  return()  # no Python module in a sanitizer build (see VOXRAY_SANITIZE above)
+endif()
 
 # python: the `voxray` module (pybind11 + numpy), written to build/python/.
 # Debian's interpreter is the one with python3-numpy (scripts/setup installs it); an
