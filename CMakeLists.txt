@@ -86,9 +86,13 @@ target_link_libraries(voxray_gl PUBLIC voxray_core PRIVATE PkgConfig::EPOXY)
 # viewer: GLFW + Dear ImGui (Debian's libimgui.a holds the GLFW and OpenGL3 backends).
 pkg_check_modules(GLFW REQUIRED IMPORTED_TARGET glfw3)
 pkg_check_modules(IMGUI REQUIRED IMPORTED_TARGET imgui)
+# session: what the viewer shows and every edit's validation, GL-free (tests/test_session.cpp).
+add_library(voxray_session STATIC src/viewer/session.cpp)
+target_link_libraries(voxray_session PUBLIC voxray_io voxray_core)
 file(GLOB VOXRAY_VIEWER_SOURCES CONFIGURE_DEPENDS src/viewer/*.cpp)
+list(REMOVE_ITEM VOXRAY_VIEWER_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/viewer/session.cpp)
 add_library(voxray_viewer STATIC ${VOXRAY_VIEWER_SOURCES})
-target_link_libraries(voxray_viewer PUBLIC voxray_gl voxray_cpu voxray_io voxray_core PRIVATE TBB::tbb PkgConfig::GLFW PkgConfig::IMGUI PkgConfig::EPOXY)
+target_link_libraries(voxray_viewer PUBLIC voxray_session voxray_gl voxray_cpu voxray_io voxray_core PRIVATE TBB::tbb PkgConfig::GLFW PkgConfig::IMGUI PkgConfig::EPOXY)
 
 # cli: the voxray executable.
 add_executable(voxray src/cli/main.cpp)
@@ -100,7 +104,7 @@ file(GLOB VOXRAY_TEST_SOURCES CONFIGURE_DEPENDS tests/*.cpp)
 add_executable(voxray_tests ${VOXRAY_TEST_SOURCES})
 # The tests write DICOM (re-encoded, multi-frame, edited) with GDCM and TIFFs with libtiff,
 # and read 16-bit PNG and EXR back with libpng / OpenEXR.
-target_link_libraries(voxray_tests PRIVATE voxray_io voxray_cpu voxray_gl GTest::gtest_main TBB::tbb
+target_link_libraries(voxray_tests PRIVATE voxray_session voxray_io voxray_cpu voxray_gl GTest::gtest_main TBB::tbb
                       TIFF::TIFF PNG::PNG OpenEXR::OpenEXR gdcmMSFF)
 target_compile_definitions(voxray_tests PRIVATE
   VOXRAY_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"

@@ -258,7 +258,8 @@ Scene sceneFromJson(const json& root, const std::string& origin, const std::file
         const json& t = b.raw("thresholds");
         if (!t.is_array()) b.fail(b.keyName("thresholds"), "must be an array of numbers");
         for (const json& v : t) {
-          if (!v.is_number()) b.fail(b.keyName("thresholds"), "must be an array of numbers");
+          if (!v.is_number() || !std::isfinite(v.get<double>()))
+            b.fail(b.keyName("thresholds"), "must be an array of finite numbers");
           s.tf.bands.thresholds.push_back(v.get<double>());
         }
       }

@@ -77,6 +77,11 @@ bool Session::applyEdit(const Scene& edited, std::string& error) {
   if (!volume_) return false;
   nlohmann::json candidate_json = sceneToJson(edited, {});
   if (candidate_json == scene_json_) return false;
+  if (candidate_json["volume"] != scene_json_["volume"]) {
+    // The volume keys describe the volume in memory: another one comes from opening a file.
+    error = "scene key 'volume' cannot be changed by an edit; open the other volume instead";
+    return false;
+  }
   try {
     // The round trip enforces exactly the ranges a saved scene must satisfy.
     Scene candidate = sceneFromJson(candidate_json, "edit", {});

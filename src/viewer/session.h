@@ -60,7 +60,8 @@ class Session {
 
   // Applies an edited copy of the scene when it is valid: it must survive
   // sceneToJson -> sceneFromJson (the ranges `voxray render` would enforce), its TF must
-  // resolve and bake, and makeRenderParams must accept it. Returns false and fills
+  // resolve and bake, and makeRenderParams must accept it; its volume keys must be the
+  // adopted ones (another volume comes through loadInput + adopt). Returns false and fills
   // `error` (leaving the session as it was) otherwise. Unchanged scenes cost one compare.
   bool applyEdit(const Scene& edited, std::string& error);
 
