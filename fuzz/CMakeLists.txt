@@ -48,7 +48,7 @@ foreach(lib voxray_core_fuzz voxray_io_fuzz)
   target_compile_options(${lib} PRIVATE -fsanitize=fuzzer-no-link ${VOXRAY_SAN_FLAGS})
 endforeach()
 
-set(VOXRAY_HARNESSES nifti nrrd metaimage vtk_legacy vtkjs raw dicom scene tf png)
+set(VOXRAY_HARNESSES nifti nrrd metaimage vtk_legacy vtkjs raw dicom tiff scene tf png)
 foreach(name ${VOXRAY_HARNESSES})
   add_executable(fuzz_${name} fuzz_${name}.cpp)
   target_include_directories(fuzz_${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

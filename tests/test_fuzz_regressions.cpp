@@ -142,5 +142,26 @@ TEST(FuzzRegressions, DicomPreambleWithoutTheMetaGroupIsRefusedBeforeGdcm) {
   test::expectLoadError([&] { loadVolume(path); }, path, "has the DICM preamble but no file meta information");
 }
 
+// fuzz_tiff (fuzz/findings/tiff-oom-3efd5eb8.tif, 388 bytes): one uncompressed page declaring
+// 67 108 864 x 4 float32 samples with a 64-byte strip; the loader allocated the whole volume
+// (1 GB) before libtiff failed on the strip. A page larger than the file can decode to under its
+// compression is now refused first; the same header with deflate (at most ~1032x) too.
+TEST(FuzzRegressions, TiffPageLargerThanTheFileCanHoldIsRefusedBeforeAllocating) {
+  const std::filesystem::path finding = std::filesystem::path(VOXRAY_SOURCE_DIR) / "fuzz/findings/tiff-oom-3efd5eb8.tif";
+  test::expectLoadError([&] { loadVolume(finding); }, finding,
+                        "page 1 declares 67108864 x 4 float32 (1073741824 bytes), more than the file's 388 bytes");
+  const std::string text = test::slurp(finding);
+  Bytes bytes(text.begin(), text.end());
+  ASSERT_EQ(bytes.size(), 388u);
+  // Compression is the fourth IFD entry (tag 259, SHORT) of the IFD at offset bytes[4..7].
+  const std::size_t ifd = bytes[4] | bytes[5] << 8 | bytes[6] << 16 | std::size_t(bytes[7]) << 24;
+  const std::size_t entry = ifd + 2 + 3 * 12;
+  ASSERT_EQ(bytes[entry] | bytes[entry + 1] << 8, 259);
+  bytes[entry + 8] = 8;  // COMPRESSION_ADOBE_DEFLATE
+  test::TempDir dir;
+  const auto deflated = writeBytes(dir, "deflate.tif", bytes);
+  test::expectLoadError([&] { loadVolume(deflated); }, deflated, "bytes can hold with compression 8");
+}
+
 }  // namespace
 }  // namespace voxray

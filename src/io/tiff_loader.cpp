@@ -295,11 +295,27 @@ PhysicalSizes resolutionSizes(const std::string& path, TIFF* tif, const std::str
   return sizes;
 }
 
+// The most bytes one stored byte can decode to under `compression`, so that a header declaring
+// more than the file could ever hold is refused before the volume is allocated (a 388-byte
+// fuzz input declared a 67 108 864 x 4 float page and cost a 1 GB allocation).
+// PackBits: a 2-byte run gives at most 128 bytes. Deflate: zlib's limit, ~1032. LZW: each code
+// of 9 or more bits gives at most 4096 bytes. Other codecs (JPEG, ZSTD, LZMA, WebP...) have no
+// small bound: 65536 lets any real file through and still stops a tiny file claiming gigabytes.
+double maxExpansion(std::uint16_t compression) {
+  switch (compression) {
+    case COMPRESSION_NONE: return 1.0;
+    case COMPRESSION_PACKBITS: return 64.0;
+    case COMPRESSION_ADOBE_DEFLATE: case COMPRESSION_DEFLATE: return 1032.0;
+    case COMPRESSION_LZW: return 4096.0 * 8.0 / 9.0;
+    default: return 65536.0;
+  }
+}
+
 }  // namespace
 
 Volume loadTiff(const std::filesystem::path& path) {
   const std::string file = path.string();
-  io::fileSize(path);  // "no such file" / "is not a regular file" before libtiff sees it
+  const std::uint64_t fileBytes = io::fileSize(path);  // "no such file" / "is not a regular file" first
   TiffFile tiff(file);
   TIFF* tif = tiff.get();
 
@@ -313,6 +329,12 @@ Volume loadTiff(const std::filesystem::path& path) {
   volume.type = format.type;
   const std::size_t bytes = io::checkedVolumeBytes(file, volume.dims, format.type);
   const std::size_t sliceBytes = bytes / std::size_t(pages);
+  const auto compression = tagOr<std::uint16_t>(tif, TIFFTAG_COMPRESSION, COMPRESSION_NONE);
+  if (double(sliceBytes) > double(fileBytes) * maxExpansion(compression))
+    throw fileError(file, "page 1 declares " + describe(format) + " (" + std::to_string(sliceBytes) +
+                              " bytes), more than the file's " + std::to_string(fileBytes) +
+                              " bytes can hold with compression " + std::to_string(compression) +
+                              " (truncated or corrupt?)");
 
   const bool ome = text.find("<OME") != std::string::npos;
   const PhysicalSizes sizes =
