@@ -163,5 +163,15 @@ TEST(FuzzRegressions, TiffPageLargerThanTheFileCanHoldIsRefusedBeforeAllocating)
   test::expectLoadError([&] { loadVolume(deflated); }, deflated, "bytes can hold with compression 8");
 }
 
+// fuzz_tiff (fuzz/findings/tiff-oom-359c5c2c.tif, 648 bytes), found after the fix above: a 536 x 20
+// uint16 deflate page in tiles declared 100663312 x 16; the loader allocated the 3 GB tile buffer.
+// A tile is held to the same bound as a page.
+TEST(FuzzRegressions, TiffTileLargerThanTheFileCanHoldIsRefusedBeforeAllocating) {
+  const std::filesystem::path finding = std::filesystem::path(VOXRAY_SOURCE_DIR) / "fuzz/findings/tiff-oom-359c5c2c.tif";
+  test::expectLoadError([&] { loadVolume(finding); }, finding,
+                        "page 1: declares 100663312 x 16 tiles (3221225984 bytes), more than the file's 648 bytes "
+                        "can hold with compression 8");
+}
+
 }  // namespace
 }  // namespace voxray

@@ -128,8 +128,34 @@ PageFormat pageFormat(const TiffFile& file, int page) {
   return f;
 }
 
+// The most bytes one stored byte can decode to under `compression`, so that a header declaring
+// more than the file could ever hold is refused before the volume is allocated (a 388-byte
+// fuzz input declared a 67 108 864 x 4 float page and cost a 1 GB allocation).
+// PackBits: a 2-byte run gives at most 128 bytes. Deflate: zlib's limit, ~1032. LZW: each code
+// of 9 or more bits gives at most 4096 bytes. Other codecs (JPEG, ZSTD, LZMA, WebP...) have no
+// small bound: 65536 lets any real file through and still stops a tiny file claiming gigabytes.
+double maxExpansion(std::uint16_t compression) {
+  switch (compression) {
+    case COMPRESSION_NONE: return 1.0;
+    case COMPRESSION_PACKBITS: return 64.0;
+    case COMPRESSION_ADOBE_DEFLATE: case COMPRESSION_DEFLATE: return 1032.0;
+    case COMPRESSION_LZW: return 4096.0 * 8.0 / 9.0;
+    default: return 65536.0;
+  }
+}
+
+// Refuses `what` (a page or a tile) of `bytes` decoded bytes when the file's `fileBytes` cannot
+// hold it under the current page's compression.
+void requireDecodable(const TiffFile& file, const std::string& what, std::uint64_t bytes, std::uint64_t fileBytes) {
+  const auto compression = tagOr<std::uint16_t>(file.get(), TIFFTAG_COMPRESSION, COMPRESSION_NONE);
+  if (double(bytes) > double(fileBytes) * maxExpansion(compression))
+    throw fileError(file.path(), what + " (" + std::to_string(bytes) + " bytes), more than the file's " +
+                                     std::to_string(fileBytes) + " bytes can hold with compression " +
+                                     std::to_string(compression) + " (truncated or corrupt?)");
+}
+
 // Decodes the current page into `slice` (width * height voxels of `bytesPerVoxel`).
-void readPage(const TiffFile& file, const PageFormat& f, int page, std::byte* slice) {
+void readPage(const TiffFile& file, const PageFormat& f, int page, std::uint64_t fileBytes, std::byte* slice) {
   TIFF* tif = file.get();
   const std::size_t voxel = scalarTypeSize(f.type);
   const std::size_t rowBytes = std::size_t(f.width) * voxel;
@@ -139,6 +165,8 @@ void readPage(const TiffFile& file, const PageFormat& f, int page, std::byte* sl
     TIFFGetField(tif, TIFFTAG_TILEWIDTH, &tileW);
     TIFFGetField(tif, TIFFTAG_TILELENGTH, &tileH);
     io::checkedVolumeBytes(file.path(), {tileW, tileH, 1}, f.type);  // a corrupt tile size is not allocated
+    requireDecodable(file, where + "declares " + std::to_string(tileW) + " x " + std::to_string(tileH) + " tiles",
+                     std::uint64_t(tileW) * tileH * voxel, fileBytes);
     const tmsize_t tileBytes = TIFFTileSize(tif);
     if (tileW == 0 || tileH == 0 || tileBytes < tmsize_t(std::size_t(tileW) * tileH * voxel))
       throw file.fail(where + "has a bad tile size");
@@ -295,22 +323,6 @@ PhysicalSizes resolutionSizes(const std::string& path, TIFF* tif, const std::str
   return sizes;
 }
 
-// The most bytes one stored byte can decode to under `compression`, so that a header declaring
-// more than the file could ever hold is refused before the volume is allocated (a 388-byte
-// fuzz input declared a 67 108 864 x 4 float page and cost a 1 GB allocation).
-// PackBits: a 2-byte run gives at most 128 bytes. Deflate: zlib's limit, ~1032. LZW: each code
-// of 9 or more bits gives at most 4096 bytes. Other codecs (JPEG, ZSTD, LZMA, WebP...) have no
-// small bound: 65536 lets any real file through and still stops a tiny file claiming gigabytes.
-double maxExpansion(std::uint16_t compression) {
-  switch (compression) {
-    case COMPRESSION_NONE: return 1.0;
-    case COMPRESSION_PACKBITS: return 64.0;
-    case COMPRESSION_ADOBE_DEFLATE: case COMPRESSION_DEFLATE: return 1032.0;
-    case COMPRESSION_LZW: return 4096.0 * 8.0 / 9.0;
-    default: return 65536.0;
-  }
-}
-
 }  // namespace
 
 Volume loadTiff(const std::filesystem::path& path) {
@@ -329,12 +341,7 @@ Volume loadTiff(const std::filesystem::path& path) {
   volume.type = format.type;
   const std::size_t bytes = io::checkedVolumeBytes(file, volume.dims, format.type);
   const std::size_t sliceBytes = bytes / std::size_t(pages);
-  const auto compression = tagOr<std::uint16_t>(tif, TIFFTAG_COMPRESSION, COMPRESSION_NONE);
-  if (double(sliceBytes) > double(fileBytes) * maxExpansion(compression))
-    throw fileError(file, "page 1 declares " + describe(format) + " (" + std::to_string(sliceBytes) +
-                              " bytes), more than the file's " + std::to_string(fileBytes) +
-                              " bytes can hold with compression " + std::to_string(compression) +
-                              " (truncated or corrupt?)");
+  requireDecodable(tiff, "page 1 declares " + describe(format), sliceBytes, fileBytes);
 
   const bool ome = text.find("<OME") != std::string::npos;
   const PhysicalSizes sizes =
@@ -352,7 +359,7 @@ Volume loadTiff(const std::filesystem::path& path) {
         throw fileError(file, "page " + std::to_string(page) + " is " + describe(other) + " but page 1 is " +
                                   describe(format) + "; every page of a stack must share size and type");
     }
-    readPage(tiff, format, page, volume.data.data() + std::size_t(page - 1) * sliceBytes);
+    readPage(tiff, format, page, fileBytes, volume.data.data() + std::size_t(page - 1) * sliceBytes);
   }
   return io::finishVolume(std::move(volume), file);
 }
