@@ -10,6 +10,8 @@
 #include "io_test_support.h"
 #include "io/load_volume.h"
 #include "io/png_io.h"
+#include "io/scene_file.h"
+#include "io/tf_formats.h"
 
 #include <nlohmann/json.hpp>
 
@@ -174,4 +176,36 @@ TEST(FuzzRegressions, TiffTileLargerThanTheFileCanHoldIsRefusedBeforeAllocating)
 }
 
 }  // namespace
+// fuzz_metaimage (fuzz/findings/metaimage-ubsan-1bf095a5.mha): NDims = 5.6e33 was converted
+// to int before its range was checked, which is undefined behaviour (UBSan stopped there);
+// HeaderSize went the same way.
+TEST(FuzzRegressions, MetaImageNumbersOutsideTheIntegerRangeAreRefusedBeforeConversion) {
+  test::TempDir dir;
+  auto header = [](const std::string& extra) {
+    Bytes bytes;
+    append(bytes, "ObjectType = Image\n" + extra + "ElementType = MET_UCHAR\nElementDataFile = LOCAL\n");
+    bytes.resize(bytes.size() + 8, 7);
+    return bytes;
+  };
+  const auto ndims = writeBytes(dir, "ndims.mha", header("NDims = 5555555555555555555555555555555555\nDimSize = 2 2 2\n"));
+  test::expectLoadError([&] { loadVolume(ndims); }, ndims, "NDims must be a whole number from 1 to 16");
+  const auto size = writeBytes(dir, "size.mha", header("NDims = 3\nDimSize = 2 2 2\nHeaderSize = 1e300\n"));
+  test::expectLoadError([&] { loadVolume(size); }, size, "HeaderSize must be a whole number");
+}
+
+// fuzz_tf (fuzz/findings/tf-uncaught-43494d5d.json): a number beyond double's range
+// ("9e949") makes nlohmann throw out_of_range, not parse_error; it escaped readJsonFile and
+// ended the program. Scene files read through the same function.
+TEST(FuzzRegressions, JsonNumberBeyondDoubleRangeIsAnErrorNamingTheFile) {
+  test::TempDir dir;
+  Bytes tf;
+  append(tf, "[{\"Name\": \"x\", \"RGBPoints\": [9e949, 0, 0, 0]}]");
+  const auto tf_path = writeBytes(dir, "tf.json", tf);
+  test::expectLoadError([&] { transferFunctionNames(tf_path); }, tf_path, "number overflow");
+  Bytes scene;
+  append(scene, "{\"render\": {\"step\": 1e999}}");
+  const auto scene_path = writeBytes(dir, "scene.json", scene);
+  test::expectLoadError([&] { loadScene(scene_path, {}); }, scene_path, "number overflow");
+}
+
 }  // namespace voxray

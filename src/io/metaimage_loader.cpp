@@ -91,6 +91,15 @@ std::vector<double> parseNumbers(const std::string& file, const std::string& key
   return numbers;
 }
 
+// A header number that must be a whole number in [lo, hi], checked before it is converted
+// (converting a double outside the integer's range is undefined behaviour).
+std::int64_t wholeNumber(const std::string& file, const std::string& key, double value, double lo, double hi) {
+  if (!(value >= lo && value <= hi) || value != std::floor(value))
+    throw fileError(file, key + " must be a whole number from " + std::to_string(std::int64_t(lo)) + " to " +
+                              std::to_string(std::int64_t(hi)) + ", not " + std::to_string(value));
+  return std::int64_t(value);
+}
+
 bool parseBool(const std::string& value) {
   std::string v = io::toLower(value);
   return v == "true" || v == "1" || v == "yes";
@@ -123,14 +132,13 @@ Volume loadMetaImage(const std::filesystem::path& path) {
   if (const std::string* objectType = field(header, {"objecttype"}); objectType && io::toLower(*objectType) != "image")
     throw fileError(file, "MetaImage ObjectType is \"" + io::oneLine(*objectType) + "\", expected Image");
   const std::vector<double> ndimsValue = parseNumbers(file, "NDims", required("ndims", "NDims"), 1);
-  const int ndims = int(ndimsValue[0]);
-  if (ndimsValue[0] != ndims || ndims < 1 || ndims > 16) throw fileError(file, "NDims must be a small positive integer");
+  const int ndims = int(wholeNumber(file, "NDims", ndimsValue[0], 1, 16));
   const std::vector<double> dimSize = parseNumbers(file, "DimSize", required("dimsize", "DimSize"), std::size_t(ndims));
   if (ndims < 3) throw fileError(file, "is a " + std::to_string(ndims) + "D image; voxray renders 3D volumes");
   for (int a = 3; a < ndims; ++a)
     if (dimSize[a] != 1)
       throw fileError(file, "is " + std::to_string(ndims) + "D (DimSize " + std::to_string(a) + " is " +
-                                std::to_string(std::int64_t(dimSize[a])) + "); only 3D volumes are supported");
+                                std::to_string(dimSize[a]) + "); only 3D volumes are supported");
   std::array<std::int64_t, 3> dims{};
   for (int a = 0; a < 3; ++a) {
     if (dimSize[a] != std::floor(dimSize[a]) || std::abs(dimSize[a]) > 9.0e15)
@@ -180,8 +188,7 @@ Volume loadMetaImage(const std::filesystem::path& path) {
   const std::string* compressedText = field(header, {"compresseddata"});
   const bool compressed = compressedText && parseBool(*compressedText);
   std::int64_t headerSize = 0;
-  if (const std::string* h = field(header, {"headersize"})) headerSize = std::int64_t(parseNumbers(file, "HeaderSize", *h, 1)[0]);
-  if (headerSize < -1) throw fileError(file, "HeaderSize must be -1 or a byte count");
+  if (const std::string* h = field(header, {"headersize"})) headerSize = wholeNumber(file, "HeaderSize", parseNumbers(file, "HeaderSize", *h, 1)[0], -1.0, 9.0e15);
 
   // Where the voxels are: inline after the header, or in a file next to it.
   const std::string& dataName = required("elementdatafile", "ElementDataFile");

@@ -21,10 +21,12 @@ json readJsonFile(const std::filesystem::path& path) {
   text << in.rdbuf();
   try {
     return json::parse(text.str());
-  } catch (const json::parse_error& e) {
-    // nlohmann's message already says where ("at line L, column C").
+  } catch (const json::exception& e) {
+    // A syntax error (nlohmann's message says where: "at line L, column C"), or a number
+    // outside double's range ("number overflow parsing '9e949'", out_of_range 406).
     std::string what = e.what();
     auto pos = what.find("parse error");
+    if (pos == std::string::npos) pos = what.find("number overflow");
     throw fileError(path.string(), "invalid JSON: " + (pos == std::string::npos ? what : what.substr(pos)));
   }
 }
