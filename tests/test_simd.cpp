@@ -1,6 +1,8 @@
 // The vectorised sampler must give the scalar sampler's values at the same positions.
 #include <gtest/gtest.h>
 
+#include <tuple>
+
 #include <algorithm>
 #include <limits>
 #include <random>
@@ -128,6 +130,14 @@ std::pair<Volume, Volume> smoothPair(std::array<std::int64_t, 3> dims, double am
   return {std::move(fast), std::move(scalar)};
 }
 
+// smoothPair, checked to take the vectorised kernel (fast) and the scalar marcher (scalar).
+template <typename T, typename Wide>
+void kernelAndScalarPair(std::array<std::int64_t, 3> dims, double amplitude, Volume& fast, Volume& scalar) {
+  std::tie(fast, scalar) = smoothPair<T, Wide>(dims, amplitude);
+  ASSERT_TRUE(simdSupports(fast));
+  ASSERT_FALSE(simdSupports(scalar));
+}
+
 // A 64² view without jitter, z up.
 Scene smallView(glm::dvec3 position, glm::dvec3 target, double step) {
   Scene s;
@@ -142,9 +152,8 @@ Scene smallView(glm::dvec3 position, glm::dvec3 target, double step) {
 
 template <typename T, typename Wide>
 void compositeKernelMatchesTheScalarMarcher(double amplitude) {
-  auto [fast, scalar] = smoothPair<T, Wide>({23, 19, 17}, amplitude);
-  ASSERT_TRUE(simdSupports(fast));
-  ASSERT_FALSE(simdSupports(scalar));
+  Volume fast, scalar;
+  ASSERT_NO_FATAL_FAILURE((kernelAndScalarPair<T, Wide>({23, 19, 17}, amplitude, fast, scalar)));
   Scene s = smallView({60.0, -40.0, 35.0}, {11.0, 9.0, 8.0}, 0.4);
   s.tf.range = glm::dvec2(fast.range[0], fast.range[1]);
   s.tf.opacity_points = {{fast.range[0], 0.0}, {fast.range[1], 0.35}};
@@ -177,9 +186,8 @@ void compositeKernelMatchesTheScalarMarcher(double amplitude) {
 // marcher finds (the same samples, then the same bisection and shading).
 template <typename T, typename Wide>
 void isosurfaceSearchMatchesTheScalarMarcher(double amplitude) {
-  auto [fast, scalar] = smoothPair<T, Wide>({29, 23, 19}, amplitude);
-  ASSERT_TRUE(simdSupports(fast));
-  ASSERT_FALSE(simdSupports(scalar));
+  Volume fast, scalar;
+  ASSERT_NO_FATAL_FAILURE((kernelAndScalarPair<T, Wide>({29, 23, 19}, amplitude, fast, scalar)));
   Scene s = smallView({70.0, -45.0, 40.0}, {14.0, 11.0, 9.0}, 0.5);
   s.render.mode = RenderMode::isosurface;
   s.shading.enabled = true;

@@ -72,14 +72,14 @@ struct IndexRay {
   float t0, t1;
 };
 
-// The cells of the table (entries c, c + 1) in which the alpha can be above 0.
-void setVisibleCells(const TransferTable& table, SimdComposite& terms) {
+// The cells of the table (entries c, c + 1) in which the alpha can be above 0, as
+// [first, last] (empty when the table is transparent everywhere). Found once per TF.
+glm::ivec2 visibleCells(const TransferTable& table) {
   const int entries = int(table.rgba.size());
   int first = entries, last = -1;
   for (int e = 0; e < entries; ++e)
     if (table.rgba[e].a > 0.0f) first = std::min(first, e), last = e;
-  terms.tf_visible_first_cell = std::max(first - 1, 0);
-  terms.tf_visible_last_cell = last < 0 ? -1 : std::min(last, entries - 2);
+  return {std::max(first - 1, 0), last < 0 ? -1 : std::min(last, entries - 2)};
 }
 
 IndexRay makeIndexRay(const RenderParams& p, int x, int y) {
@@ -127,7 +127,7 @@ template <typename T>
 class Marcher {
  public:
   Marcher(const Volume& volume, const RenderParams& p, const TransferTable& tf, const TransferTable& tf_step,
-          const BrickGrid& grid, const std::vector<std::uint8_t>& occupied)
+          glm::ivec2 visible_cells, const BrickGrid& grid, const std::vector<std::uint8_t>& occupied)
       : sampler_(volume), p_(p), tf_(tf), tf_step_(tf_step), noise_(blueNoise()), grid_(grid), occupied_(occupied) {
     skipping_ = p.mode.w != 0 && !occupied.empty();
     step_ = p.dims.w;
@@ -143,7 +143,8 @@ class Marcher {
       simd_terms_.tf_size = int(tf_step.rgba.size());
       simd_terms_.tf_lo = tf_step.lo;
       simd_terms_.tf_scale = tf_step.scale;
-      setVisibleCells(tf_step, simd_terms_);
+      simd_terms_.tf_visible_first_cell = visible_cells.x;
+      simd_terms_.tf_visible_last_cell = visible_cells.y;
       simd_terms_.shading = shading_;
       simd_terms_.headlight = headlight_;
       simd_terms_.threshold = p.shadingControl.x;
@@ -556,6 +557,7 @@ CpuRenderer::CpuRenderer(const Volume& volume, const BrickGrid* grid) : volume_(
 void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParams& params) {
   tf_ = tf;
   tf_step_ = opacityCorrected(tf, params.dims.w, params.tfRange.w);
+  visible_cells_ = visibleCells(tf_step_);
   occupied_.clear();
   if (params.mode.w != 0) {
     if (grid_.range.empty()) grid_ = buildBrickGrid(volume_);
@@ -575,7 +577,7 @@ void CpuRenderer::addFrame(const RenderParams& params, int frame, PixelRect rect
     tbb::task_arena arena(thread_count);
     visitScalarType(volume_.type, [&](auto tag) {
       using T = decltype(tag);
-      Marcher<T> marcher(volume_, params, tf_, tf_step_, grid_, occupied_);
+      Marcher<T> marcher(volume_, params, tf_, tf_step_, visible_cells_, grid_, occupied_);
       arena.execute([&] {
         tbb::parallel_for(tbb::blocked_range2d<int>(rect.y0, rect.y1, kTileSize, rect.x0, rect.x1, kTileSize),
                           [&](const tbb::blocked_range2d<int>& tile) {

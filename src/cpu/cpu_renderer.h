@@ -45,6 +45,7 @@ class CpuRenderer {
   const Volume& volume_;
   BrickGrid grid_;
   TransferTable tf_, tf_step_;
+  glm::ivec2 visible_cells_{0, -1};  // table cells of tf_step_ that can be visible (composite kernel)
   std::vector<std::uint8_t> occupied_;
 };
 

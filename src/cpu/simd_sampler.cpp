@@ -236,13 +236,14 @@ int ReduceRun(const SimdVolume& v, const float* origin, const float* direction, 
   const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
   const auto stop_low = hn::Set(df, stop_lo), stop_high = hn::Set(df, stop_hi);
   const bool floats = v.type == ScalarType::f32;
+  const auto all_lanes = hn::FirstN(df, size_t(lanes));
   auto low = hn::Set(df, *lo), high = hn::Set(df, *hi), total = hn::Zero(df);
   int folded = count;
   for (int i = 0; i < count; i += lanes) {
     auto t = ray.T(df, first + i);
     auto value = lattice.Trilinear(ray.X(t), ray.Y(t), ray.Z(t));
     // NaN and ±Inf samples (only float voxels have them) are neither folded nor stop the run.
-    auto finite = floats ? hn::IsFinite(value) : hn::FirstN(df, size_t(lanes));
+    auto finite = floats ? hn::IsFinite(value) : all_lanes;
     auto valid = hn::FirstN(df, size_t(count - i));
     auto stop = hn::And(hn::And(valid, finite), hn::Or(hn::Ge(value, stop_high), hn::Le(value, stop_low)));
     if (!hn::AllFalse(df, stop)) {  // fold up to and including the first stopping sample
@@ -310,6 +311,7 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
   const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
   const bool rows = s.gradient_h == 1.0f && lattice.rows;
   const bool floats = v.type == ScalarType::f32;  // only float voxels can be NaN or Inf
+  const auto all_lanes = hn::FirstN(df, size_t(lanes));
   const auto zero = hn::Zero(df), one = hn::Set(df, 1.0f);
   const auto tf_lo = hn::Set(df, s.tf_lo), tf_scale = hn::Set(df, s.tf_scale);
   const auto tf_last = hn::Set(df, float(s.tf_size - 1));
@@ -335,14 +337,15 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
     auto value = lattice.Trilinear(px, py, pz);
 
     // The TF, as TransferTable::lookup: a value that is not finite is transparent (entry 0).
-    auto finite = floats ? hn::IsFinite(value) : hn::FirstN(df, size_t(lanes));
+    const auto in_run = hn::FirstN(df, size_t(count - i));  // the lanes of this run
+    auto finite = floats ? hn::IsFinite(value) : all_lanes;
     auto x = hn::IfThenElseZero(finite, hn::Min(hn::Max(hn::Mul(hn::Sub(value, tf_lo), tf_scale), zero), tf_last));
     auto cell = hn::Min(hn::ConvertTo(di, x), tf_last_cell);
     auto f = hn::Sub(x, hn::ConvertTo(df, cell));
     // Cells whose two ends are transparent give alpha 0 exactly: when every lane falls in
     // one, the lookups are not made.
     auto may_show = hn::RebindMask(df, hn::And(hn::Gt(cell, before_visible), hn::Lt(cell, after_visible)));
-    if (hn::AllFalse(df, hn::And(hn::FirstN(df, size_t(count - i)), may_show))) continue;
+    if (hn::AllFalse(df, hn::And(in_run, may_show))) continue;
     auto entry = hn::ShiftLeft<2>(cell);
     auto tf = [&](int ch) {
       auto e0 = hn::GatherIndex(df, s.tf_rgba, hn::Add(entry, hn::Set(di, ch)));
@@ -351,7 +354,7 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
     };
     VF c[4] = {zero, zero, zero, hn::IfThenElseZero(finite, tf(3))};
     // Alpha first: where every sample is transparent, the colour is not read (0 is stored).
-    auto visible = hn::And(hn::FirstN(df, size_t(count - i)), hn::Gt(c[3], zero));
+    auto visible = hn::And(in_run, hn::Gt(c[3], zero));
     if (hn::AllFalse(df, visible)) {
       continue;  // transparent: nothing to blend, the transmittance stays
     }
@@ -397,13 +400,12 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
     // Front to back: T_i = T · prod_{k < i} (1 - alpha_k) by a log-step prefix product
     // across the lanes; the ray stops after the first sample whose T_{i+1} reaches the
     // early-exit transmittance.
-    auto valid = hn::FirstN(df, size_t(count - i));
-    auto through = hn::IfThenElse(valid, hn::Sub(one, c[3]), one);  // 1 - alpha per sample
+    auto through = hn::IfThenElse(in_run, hn::Sub(one, c[3]), one);  // 1 - alpha per sample
     for (int step = 0; step < shift_count; ++step) through = hn::Mul(through, (*shifts[step])(df, through));
     const auto before = hn::Set(df, T);
     auto after = hn::Mul(before, through);  // T after each sample
     auto entering = lanes > 1 ? hn::Mul(before, (*shifts[0])(df, through)) : before;  // T before each sample
-    auto stops = hn::And(valid, hn::Le(after, hn::Set(df, stop_transmittance)));
+    auto stops = hn::And(in_run, hn::Le(after, hn::Set(df, stop_transmittance)));
     const bool stopped = !hn::AllFalse(df, stops);
     const int used = stopped ? int(hn::FindFirstTrue(df, stops)) + 1 : std::min(lanes, count - i);
     auto weight = hn::IfThenElseZero(hn::FirstN(df, size_t(used)), hn::Mul(entering, c[3]));
