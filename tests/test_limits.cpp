@@ -527,13 +527,7 @@ TEST(OddVolumes, SixtyFourClipPlanesAreAllAppliedAndMoreAreRefused) {
   many.volume.path = "v.nrrd";
   nlohmann::json j = sceneToJson(many, ".");
   j["clip"]["planes"].push_back({0.0, 1.0, 0.0, -2.0});
-  try {
-    sceneFromJson(j, "scene.json", ".");
-    ADD_FAILURE() << "65 clip planes were accepted";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("clip.planes"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("at most 64"), std::string::npos) << e.what();
-  }
+  test::expectSceneRefused(j, {"clip.planes", "at most 64"});
 }
 
 // ---------------------------------------------------------------------------------------

@@ -210,4 +210,16 @@ inline Image readExr(const std::filesystem::path& path) {
   return image;
 }
 
+// sceneFromJson(scene) must refuse it with a voxray::Error whose message holds each of
+// `mentions` (the key and what is wrong with it).
+inline void expectSceneRefused(const nlohmann::json& scene, std::initializer_list<std::string> mentions) {
+  try {
+    sceneFromJson(scene, "scene.json", ".");
+    ADD_FAILURE() << "the scene was accepted";
+  } catch (const Error& e) {
+    for (const std::string& mention : mentions)
+      EXPECT_NE(std::string(e.what()).find(mention), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace voxray::test
