@@ -1,6 +1,7 @@
 #include "gl/gl_renderer.h"
 
 #include <chrono>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -78,16 +79,49 @@ GLuint makeTransferTexture() {
   return tex;
 }
 
+// The ray-marching program for one mode and kind of volume texture (raymarch.frag,
+// "compiled once for each mode"), with the locations of its plain uniforms.
+struct MarchProgram {
+  GLuint id = 0;
+  GLint frame = -1, scale = -1, offset = -1;
+};
+
+MarchProgram compileMarchProgram(int mode, bool float_volume) {
+  std::string source = shaders::raymarch_frag;
+  const std::size_t after_version = source.find('\n') + 1;  // #version must stay the first line
+  source.insert(after_version, "#define VOXRAY_MODE " + std::to_string(mode) + "\n#define VOXRAY_FLOAT_VOLUME " +
+                                   (float_volume ? "1" : "0") + "\n");
+  MarchProgram p;
+  p.id = linkGlProgram(shaders::fullscreen_vert, source.c_str(), "ray-marching");
+  p.frame = glGetUniformLocation(p.id, "u_frame");
+  p.scale = glGetUniformLocation(p.id, "u_valueScale");
+  p.offset = glGetUniformLocation(p.id, "u_valueOffset");
+  return p;
+}
+
 }  // namespace
 
 struct GlRenderer::State {
-  GLuint program = 0, vao = 0, params_buffer = 0, sample_buffer = 0;
+  std::map<std::pair<int, bool>, MarchProgram> programs;  // by (mode, float texture), built on first use
+  GLuint vao = 0, params_buffer = 0, sample_buffer = 0;
   GLuint volume = 0, tf = 0, tf_step = 0, noise = 0, occupancy = 0, brick_range = 0;
   BrickGrid bricks;  // of the current volume, for the occupancy of each TF
   GLuint framebuffer = 0, color = 0;
   int width = 0, height = 0, frames = 0;
   TextureFormat format{};
-  GLint frame_location = -1, scale_location = -1, offset_location = -1, float_location = -1;
+
+  const MarchProgram& programFor(int mode, bool float_volume) {
+    auto [it, added] = programs.try_emplace({mode, float_volume});
+    if (added) {
+      try {
+        it->second = compileMarchProgram(mode, float_volume);
+      } catch (...) {
+        programs.erase(it);
+        throw;
+      }
+    }
+    return it->second;
+  }
 };
 
 GlRenderer::GlRenderer() : state_(std::make_unique<State>()) {
@@ -95,11 +129,7 @@ GlRenderer::GlRenderer() : state_(std::make_unique<State>()) {
   if (epoxy_gl_version() < 45) throw Error("OpenGL: version 4.5 is required, the context has " +
                                            std::to_string(epoxy_gl_version() / 10) + "." +
                                            std::to_string(epoxy_gl_version() % 10));
-  s.program = linkGlProgram(shaders::fullscreen_vert, shaders::raymarch_frag, "ray-marching");
-  s.frame_location = glGetUniformLocation(s.program, "u_frame");
-  s.scale_location = glGetUniformLocation(s.program, "u_valueScale");
-  s.offset_location = glGetUniformLocation(s.program, "u_valueOffset");
-  s.float_location = glGetUniformLocation(s.program, "u_floatVolume");
+  s.programFor(kModeComposite, false);  // the common one now, and a broken shader fails here
   glCreateVertexArrays(1, &s.vao);
   glCreateBuffers(1, &s.params_buffer);
   glNamedBufferStorage(s.params_buffer, sizeof(RenderParams), nullptr, GL_DYNAMIC_STORAGE_BIT);
@@ -118,7 +148,7 @@ GlRenderer::~GlRenderer() {
   glDeleteBuffers(2, buffers);
   glDeleteFramebuffers(1, &s.framebuffer);
   glDeleteVertexArrays(1, &s.vao);
-  glDeleteProgram(s.program);
+  for (auto& [key, program] : s.programs) glDeleteProgram(program.id);
 }
 
 void GlRenderer::setVolume(const Volume& volume) {
@@ -216,6 +246,8 @@ void GlRenderer::addFrame(const RenderParams& params, int frame) {
   State& s = *state_;
   VOXRAY_CHECK(s.volume != 0 && s.framebuffer != 0);
   VOXRAY_CHECK(params.image.x == s.width && params.image.y == s.height);
+  // Before any state changes: the first frame of a mode compiles its program, which may throw.
+  const MarchProgram& program = s.programFor(params.mode.x, s.format.internal_format == GL_R32F);
   glNamedBufferSubData(s.params_buffer, 0, sizeof(RenderParams), &params);
   GLint filter = params.mode.y == kInterpNearest ? GL_NEAREST : GL_LINEAR;
   glTextureParameteri(s.volume, GL_TEXTURE_MIN_FILTER, filter);
@@ -226,11 +258,10 @@ void GlRenderer::addFrame(const RenderParams& params, int frame) {
   glDisable(GL_DEPTH_TEST);
   glEnable(GL_BLEND);
   glBlendFunc(GL_ONE, GL_ONE);  // frames add up; the mean is taken when reading
-  glUseProgram(s.program);
-  glUniform1i(s.frame_location, frame);
-  glUniform1f(s.scale_location, s.format.scale);
-  glUniform1f(s.offset_location, s.format.offset);
-  glUniform1i(s.float_location, s.format.internal_format == GL_R32F ? 1 : 0);
+  glUseProgram(program.id);
+  glUniform1i(program.frame, frame);
+  glUniform1f(program.scale, s.format.scale);
+  glUniform1f(program.offset, s.format.offset);
   glBindBufferBase(GL_UNIFORM_BUFFER, 0, s.params_buffer);
   glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, s.sample_buffer);
   glBindTextureUnit(0, s.volume);

@@ -49,13 +49,18 @@ layout(binding = 4) uniform usampler3D u_occupancy;  // 1 per 8^3 brick that may
 layout(binding = 5) uniform sampler3D u_brickRange;  // min, max of each brick (with apron)
 uniform float u_valueScale;
 uniform float u_valueOffset;
-uniform bool u_floatVolume;  // only a float texture holds NaN or Inf: the checks below skip otherwise
 uniform int u_frame;
 
 layout(location = 0) out vec4 o_color;
 
 const int kModeComposite = 0, kModeAccumulate = 1, kModeMip = 2, kModeMinip = 3, kModeAverage = 4,
           kModeIsosurface = 5;
+// The program is compiled once for each mode and kind of volume texture
+// (GlRenderer::programFor puts these two defines after #version): with both constant,
+// the compiler keeps only the mode's own loop and drops the non-finite checks of integer
+// volumes. Branches on a uniform stay in llvmpipe's code, and each costs in every sample.
+const int kMode = VOXRAY_MODE;                          // P.mode.x
+const bool kFloatVolume = VOXRAY_FLOAT_VOLUME != 0;     // only a float texture holds NaN or Inf
 const int kBisectionSteps = 10;
 const int kTfSize = 4096;
 
@@ -93,7 +98,7 @@ float valueExact(vec3 p) {
 
 // A value that is not finite (from NaN or Inf voxels of a float volume) is transparent,
 // as in TransferTable::lookup, and is left out of MIP, MinIP, average and accumulate.
-bool finite(float v) { return !u_floatVolume || (!isnan(v) && !isinf(v)); }
+bool finite(float v) { return !kFloatVolume || (!isnan(v) && !isinf(v)); }
 
 vec4 lookup(sampler2D table, float v) {
   if (!finite(v)) return vec4(0.0);
@@ -270,7 +275,7 @@ vec4 reduce(float j) {
   int skipped = 0;
   // MIP skips a brick whose maximum cannot raise the running maximum, MinIP one whose
   // minimum cannot lower the running minimum: the result is exactly the same.
-  bool mip = P.mode.x == kModeMip, minip = P.mode.x == kModeMinip;
+  bool mip = kMode == kModeMip, minip = kMode == kModeMinip;
   bool leap = P.mode.w != 0 && (mip || minip);
   float brickEnd = -1.0;
   for (int k = 0; k < n; ++k) {
@@ -299,7 +304,7 @@ vec4 reduce(float j) {
     if (mip ? hi >= P.dataRange.y : minip && lo <= P.dataRange.x) break;
   }
   if (skipped == n) return vec4(0.0);  // no finite sample: transparent (the CPU's mean is NaN)
-  float v = P.mode.x == kModeMip ? hi : P.mode.x == kModeMinip ? lo : sum / float(n - skipped);
+  float v = kMode == kModeMip ? hi : kMode == kModeMinip ? lo : sum / float(n - skipped);
   vec4 c = lookup(u_tf, v);
   return vec4(c.rgb * c.a, c.a);
 }
@@ -359,7 +364,7 @@ void main() {
       j = texelFetch(u_noise, ivec2(x & 63, y & 63), 0).r + float(u_frame) * 0.61803398875;
       j = j - floor(j);
     }
-    switch (P.mode.x) {
+    switch (kMode) {
       case kModeComposite: acc = composite(j); break;
       case kModeAccumulate: acc = accumulate(j); break;
       case kModeMip:
