@@ -115,3 +115,38 @@ TEST(EmptySpace, OccupancyFollowsTheTransferFunction) {
   auto mip = occupancy(grid, bakeTransferFunction(s.tf, v.range), makeRenderParams(s, v));
   EXPECT_EQ(count(mip), std::ptrdiff_t(mip.size()));
 }
+
+// MIP and MinIP take a ray's bricks brightest first (darkest first for MinIP). The result
+// must be exactly that of taking every sample, and on a ramp that rises along the rays,
+// where front to back every brick can still raise the maximum (a falling one for MinIP), only about one brick's
+// samples may be taken. The long volume (525 bricks along x) sends its rays past the
+// 512 bricks the ordered walk holds, into the front-to-back walk.
+TEST(EmptySpace, MipTakesTheBrightestBrickFirstWithTheSameResult) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> noise(0.0f, 4.0f);
+  for (int length : {96, 4200}) {
+    for (RenderMode mode : {RenderMode::mip, RenderMode::minip}) {
+      // Rising along the rays for MIP, falling for MinIP: front to back is the worst order.
+      Volume v = proceduralVolume({length, 12, 10}, [&](int i, int, int) {
+        return float(mode == RenderMode::mip ? i : length - i) + noise(rng);
+      });
+      Scene s = alongTheRows(v, mode);
+      s.render.step = 0.5;
+      s.render.jitter = true;
+      s.tf.color_points = {{0.0, 0, 0, 0}, {double(length) + 4.0, 1, 1, 1}};
+      RenderStats all, skipped;
+      Image a = renderWithSkipping(v, s, false, &all);
+      Image b = renderWithSkipping(v, s, true, &skipped);
+      ASSERT_EQ(a.pixels.size(), b.pixels.size());
+      int differ = 0;
+      for (std::size_t i = 0; i < a.pixels.size(); ++i) differ += a.pixels[i] != b.pixels[i];
+      EXPECT_EQ(differ, 0) << renderModeName(mode) << " length " << length;
+      std::printf("  %-5s length %4d: samples %llu -> %llu\n", renderModeName(mode), length,
+                  (unsigned long long)all.samples, (unsigned long long)skipped.samples);
+      if (length == 96) {
+        // One brick along the ray holds 16 samples at step 0.5; its apron reaches the next.
+        EXPECT_LT(skipped.samples, all.samples / 4) << renderModeName(mode);
+      }
+    }
+  }
+}

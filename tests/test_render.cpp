@@ -237,11 +237,16 @@ TEST(Render, TextureClipPlaneRemovesExactlyOneSide) {
   lookAlongAxis(s, v, 0, 8.0);
   s.render.mode = RenderMode::mip;
   EXPECT_NEAR(render(v, s).at(4, 4).r, 1.0, 1e-3);
+  const glm::dvec4 keep_low{1.0, 0.0, 0.0, -0.5};  // keep x_tex < 0.5: voxels 0..7
+  s.clip.planes = {keep_low};
+  EXPECT_NEAR(render(v, s).at(4, 4).r * 15.0, 7.0, 1e-2);
+  // Clipped space is skipped, not stepped through: half the samples. Counted in average
+  // mode, which takes every sample (MIP leaves out the bricks that cannot raise its maximum).
+  s.render.mode = RenderMode::average;
   RenderStats whole, clipped;
+  render(v, s, 1, &clipped);
+  s.clip.planes.clear();
   render(v, s, 1, &whole);
-  s.clip.planes = {{1.0, 0.0, 0.0, -0.5}};  // keep x_tex < 0.5: voxels 0..7
-  EXPECT_NEAR(render(v, s, 1, &clipped).at(4, 4).r * 15.0, 7.0, 1e-2);
-  // Clipped space is skipped, not stepped through: half the samples.
   EXPECT_EQ(whole.samples, 64u * 16u);
   EXPECT_EQ(clipped.samples, 64u * 8u);
   s.render.mode = RenderMode::minip;

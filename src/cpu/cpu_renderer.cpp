@@ -208,7 +208,8 @@ class Marcher {
   }
   // From a brick to skip (the one holding `pos`), walks the bricks the ray passes through
   // (3D DDA: one compare and add per brick, no division) to the first one for which
-  // stop(brick index) holds (occupied; for MIP, able to raise the maximum) and returns
+  // stop(brick index, t where the ray enters it) holds (occupied; for MIP, able to raise
+  // the maximum) and returns
   // the t where the ray enters it (infinity when none is left before t1). Where the
   // samples resume, their own bricks decide again, so the samples taken are those that
   // checking brick by brick at each sample would take; a sample right on a boundary that
@@ -269,7 +270,7 @@ class Marcher {
         if (!(t_entry < ray.t1)) return infinity;
         moved = cross(tz, lz, delta[2], index_step[2]);
       }
-      if (moved && stop(std::size_t(index))) return t_entry;
+      if (moved && stop(std::size_t(index), t_entry)) return t_entry;
     }
   }
 
@@ -295,10 +296,10 @@ class Marcher {
         glm::vec3 pos = ray.origin + t * ray.direction;
         BrickVisit brick = visitBrick(ray, pos);
         if (!keep(brick.index)) {
-          k = firstSampleAfter(ray, nextBrickEntry(ray, pos, keep), k, j);
+          k = firstSampleAfter(ray, nextBrickEntry(ray, pos, [&](std::size_t b, float) { return keep(b); }), k, j);
           continue;
         }
-        brick_end = fixed_keep ? nextBrickEntry(ray, pos, [&](std::size_t b) { return !keep(b); }) : brick.t_exit;
+        brick_end = fixed_keep ? nextBrickEntry(ray, pos, [&](std::size_t b, float) { return !keep(b); }) : brick.t_exit;
       }
       int end = runEnd(ray, k, n, longest, brick_end, j);
       bool go_on = visit(k, end);
@@ -325,6 +326,78 @@ class Marcher {
       }
       return true;
     });
+  }
+
+  // MIP and MinIP take the bricks along a ray in the order of their extreme, the highest
+  // maximum first (for MinIP the lowest minimum), instead of front to back. The maximum of
+  // a set of samples does not depend on the order they are taken in, so the result is the
+  // same; but once the brightest brick is taken the running maximum is close to the ray's
+  // final one, and every brick whose maximum cannot pass it is left out without a sample.
+  // Front to back, the maximum grows slowly and most bricks before the brightest are
+  // sampled. The samples of the lattice are shared out between the bricks by the t where
+  // the DDA enters each; a sample that rounding gives to a neighbour lies within the
+  // brick's one-voxel apron, which its range covers. Calls run(k, end) for runs of at most
+  // kSimdRunMax samples until it returns false; returns the samples taken, or -1 (nothing
+  // taken) when the ray crosses more than kMaxBricksPerRay bricks.
+  static constexpr int kMaxBricksPerRay = 512;  // 6 KB on the stack: no allocation per ray
+  template <typename Run>
+  std::int64_t extremeBricksFirst(const IndexRay& ray, float j, int n, bool mip, const float& hi, const float& lo,
+                                  Run&& run) const {
+    struct Span {
+      float key;  // the brick's maximum (minus its minimum for MinIP): larger may change more
+      int begin, end;
+    };
+    Span spans[kMaxBricksPerRay];
+    int count = 0, begin = 0, best = -1;  // best: the span with the largest key
+    const float inverse_step = 1.0f / step_;
+    auto keyOf = [&](std::size_t b) { return mip ? grid_.range[b].y : -grid_.range[b].x; };
+    glm::vec3 first = ray.origin + (ray.t0 + j * step_) * ray.direction;
+    std::size_t brick = visitBrick(ray, first).index;
+    bool overflow = false;
+    auto close = [&](int end) {  // samples [begin, end) belong to `brick`
+      if (end <= begin) return;
+      if (count == kMaxBricksPerRay) {
+        overflow = true;
+        return;
+      }
+      spans[count] = {keyOf(brick), begin, end};
+      if (best < 0 || spans[count].key > spans[best].key) best = count;
+      ++count;
+      begin = end;
+    };
+    nextBrickEntry(ray, first, [&](std::size_t next, float t_entry) {
+      // The first sample at or past the entry (any rounding of it serves: see above).
+      close(std::min(n, std::max(0, int(std::min(std::ceil((t_entry - ray.t0) * inverse_step - j), 1e8f)))));
+      brick = next;
+      return overflow || begin >= n;
+    });
+    close(n);
+    if (overflow) return -1;
+    // Takes the brick with the largest key left, then keeps only the bricks that can still
+    // pass the running extreme (after the first, usually few) and finds the next.
+    std::int64_t taken = 0;
+    if (best >= 0 && !(spans[best].key > (mip ? hi : -lo))) best = -1;
+    while (best >= 0) {
+      const Span span = spans[best];
+      spans[best] = spans[--count];
+      for (int k = span.begin; k < span.end;) {
+        int end = std::min(span.end, k + kSimdRunMax);
+        bool go_on = run(k, end);
+        taken += end - k;
+        if (!go_on) return taken;
+        k = end;
+      }
+      const float bar = mip ? hi : -lo;
+      int kept = 0;
+      best = -1;
+      for (int i = 0; i < count; ++i) {
+        if (!(spans[i].key > bar)) continue;
+        if (best < 0 || spans[i].key > spans[best].key) best = kept;
+        spans[kept++] = spans[i];
+      }
+      count = kept;
+    }
+    return taken;
   }
 
   // The end of a run of samples from k that the vectorised sampler takes in one call:
@@ -443,7 +516,7 @@ class Marcher {
     const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
     // No sample exceeds the volume's maximum (or falls below its minimum): once there,
     // the rest of the ray cannot change the result.
-    std::uint64_t taken = forEachKeptRun(ray, j, n, kSimdRunMax, leap, false, keep, [&](int k, int& end) {
+    auto run = [&](int k, int& end) {
       if (simd_) {  // the run (up to the brick's exit) in one vectorised call
         int folded =
             reduceRun(simd_volume_, o, d, ray.t0, j, step_, k, end - k, stop_lo, stop_hi, &lo, &hi, &sum, &skipped);
@@ -465,7 +538,9 @@ class Marcher {
         }
       }
       return true;
-    });
+    };
+    std::int64_t ordered = leap ? extremeBricksFirst(ray, j, n, mip, hi, lo, run) : -1;
+    std::uint64_t taken = ordered >= 0 ? std::uint64_t(ordered) : forEachKeptRun(ray, j, n, kSimdRunMax, leap, false, keep, run);
     samples += taken;
     // The mean of the finite samples (NaN, so transparent, when there is none).
     float v = p_.mode.x == kModeMip ? hi : p_.mode.x == kModeMinip ? lo : float(sum / double(n - skipped));
