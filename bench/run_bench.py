@@ -236,17 +236,24 @@ def main():
             limit = r["bare"].get(key) if r["bare"] else None
             return f"{mine['samples_per_second'] / limit:.0%} of {limit / 1e6:.0f} M" if limit else "—"
         scaling = f"{r['single']['median_ms'] / mine['median_ms']:.2f}×" if r["single"] else "—"
+        def context_note(out):  # GL: the part of the peak that the EGL context and shaders took
+            return f" (context {out['gl_context_mib']:.0f})" if out.get("gl_context_mib") else ""
         lines.append(
             f"| {r['scene']} | {r['mode']} | {r['size']} | {who} | {mine['median_ms']:.0f} | {mapper} | "
             f"{theirs['median_ms']:.0f} | {ratio:.2f}× | {mine['samples_per_second'] / 1e6:.1f} | {share('samples_per_second')} | "
             f"{share('simd_samples_per_second')} | "
-            f"{scaling} | {mine['max_rss_mib']:.0f} / {theirs['max_rss_mib']:.0f} | "
+            f"{scaling} | {mine['max_rss_mib']:.0f}{context_note(mine)} / {theirs['max_rss_mib']:.0f} | "
             f"{fmt_psnr(r['psnr_mine'])} / {fmt_psnr(r['psnr_vtk'])} |")
     lines += [
         "",
         "† vtkFixedPointVolumeRayCastMapper has no isosurface blend mode: emulated by compositing with a step "
         "opacity (0 below the iso value, 1 from it on) and the TF colour at the iso value; the ray stops at the first "
         "sample at or above the iso value, without refining the hit.",
+        "",
+        "Peak RSS of the GL rows: in parentheses, what creating the EGL context and linking the first "
+        "ray-marching program added to voxray's resident memory, before any volume was uploaded (Mesa's "
+        "llvmpipe: its code and threads; it compiles the shader itself at the first draw, which comes on top). "
+        "The target of issue 4 (2.5 × the raw volume + 64 MB) is 86 MiB for the chest and 152 MiB for the brain.",
     ]
     if warnings:
         lines += ["", "Alignment warnings (their PSNR measures the misalignment):", ""] + [f"- {w}" for w in warnings]

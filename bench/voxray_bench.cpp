@@ -28,14 +28,14 @@ using namespace voxray;
 
 namespace {
 
-// The peak resident memory of this process: VmHWM of /proc/self/status, read at the end.
+// Resident memory of this process from /proc/self/status: VmHWM (the peak) or VmRSS (now).
 // Not getrusage's ru_maxrss: Linux carries that over from the parent across fork + exec,
 // so under a Python driver it would report the driver's size.
-double peakResidentMiB() {
+double residentMiB(const std::string& field) {
   std::ifstream status("/proc/self/status");
   for (std::string line; std::getline(status, line);)
-    if (line.rfind("VmHWM:", 0) == 0) {
-      std::istringstream fields(line.substr(6));
+    if (line.rfind(field + ":", 0) == 0) {
+      std::istringstream fields(line.substr(field.size() + 1));
       double kib = 0.0;
       fields >> kib;
       return kib / 1024.0;
@@ -70,11 +70,14 @@ int main(int argc, char** argv) {
     std::unique_ptr<EglContext> context;
     std::unique_ptr<GlRenderer> gl;
     std::string gl_renderer;  // which OpenGL ran it (llvmpipe, or a GPU driver), for the report
+    double gl_context_mib = 0.0;  // what the context and the compiled shaders hold before any volume
     if (renderer == "gl") {
+      const double before = residentMiB("VmRSS");
       context = EglContext::createHeadless();
       gl_renderer = std::string(reinterpret_cast<const char*>(glGetString(GL_RENDERER))) + ", " +
                     reinterpret_cast<const char*>(glGetString(GL_VERSION));
       gl = std::make_unique<GlRenderer>();
+      gl_context_mib = residentMiB("VmRSS") - before;
       gl->setVolume(volume);
       gl->setTransferFunction(table, params);
     }
@@ -109,7 +112,8 @@ int main(int argc, char** argv) {
                           {"median_ms", median},            {"samples", samples},
                           {"threads", used_threads},
                           {"samples_per_second", double(samples) / (median * 1e-3)}};
-    out["max_rss_mib"] = peakResidentMiB();
+    out["max_rss_mib"] = residentMiB("VmHWM");
+    out["gl_context_mib"] = gl_context_mib;
     out["gl_renderer"] = gl_renderer;
     std::cout << out.dump() << "\n";
   } catch (const Error& e) {
