@@ -344,44 +344,44 @@ class Marcher {
   std::int64_t extremeBricksFirst(const IndexRay& ray, float j, int n, bool mip, const float& hi, const float& lo,
                                   Run&& run) const {
     struct Span {
-      float key;  // the brick's maximum (minus its minimum for MinIP): larger may change more
-      int begin, end;
+      float key;             // the brick's maximum (minus its minimum for MinIP): larger may change more
+      float t_begin, t_end;  // where the ray enters and leaves it
     };
     Span spans[kMaxBricksPerRay];
-    int count = 0, begin = 0, best = -1;  // best: the span with the largest key
-    const float inverse_step = 1.0f / step_;
-    auto keyOf = [&](std::size_t b) { return mip ? grid_.range[b].y : -grid_.range[b].x; };
+    int count = 0, best = -1;  // best: the span with the largest key
     glm::vec3 first = ray.origin + (ray.t0 + j * step_) * ray.direction;
     std::size_t brick = visitBrick(ray, first).index;
-    bool overflow = false;
-    auto close = [&](int end) {  // samples [begin, end) belong to `brick`
-      if (end <= begin) return;
-      if (count == kMaxBricksPerRay) {
-        overflow = true;
-        return;
-      }
-      spans[count] = {keyOf(brick), begin, end};
-      if (best < 0 || spans[count].key > spans[best].key) best = count;
-      ++count;
-      begin = end;
+    float t_begin = -std::numeric_limits<float>::infinity();
+    auto close = [&](float t_end) {  // the ray is in `brick` over [t_begin, t_end)
+      if (count == kMaxBricksPerRay) return false;
+      const float key = mip ? grid_.range[brick].y : -grid_.range[brick].x;
+      if (best < 0 || key > spans[best].key) best = count;
+      spans[count++] = {key, t_begin, t_end};
+      t_begin = t_end;
+      return true;
     };
+    bool overflow = false;
     nextBrickEntry(ray, first, [&](std::size_t next, float t_entry) {
-      // The first sample at or past the entry (any rounding of it serves: see above).
-      close(std::min(n, std::max(0, int(std::min(std::ceil((t_entry - ray.t0) * inverse_step - j), 1e8f)))));
+      overflow = !close(t_entry);
       brick = next;
-      return overflow || begin >= n;
+      return overflow;
     });
-    close(n);
-    if (overflow) return -1;
+    if (overflow || !close(std::numeric_limits<float>::infinity())) return -1;
+    // The lattice samples in [t_begin, t_end): the first at or past each end (any rounding
+    // serves: see above).
+    const float inverse_step = 1.0f / step_;
+    auto firstAtOrPast = [&](float t) {
+      return int(std::clamp(std::ceil((t - ray.t0) * inverse_step - j), 0.0f, float(n)));
+    };
     // Takes the brick with the largest key left, then keeps only the bricks that can still
     // pass the running extreme (after the first, usually few) and finds the next.
     std::int64_t taken = 0;
-    if (best >= 0 && !(spans[best].key > (mip ? hi : -lo))) best = -1;
+    if (!(spans[best].key > (mip ? hi : -lo))) return 0;
     while (best >= 0) {
       const Span span = spans[best];
       spans[best] = spans[--count];
-      for (int k = span.begin; k < span.end;) {
-        int end = std::min(span.end, k + kSimdRunMax);
+      for (int k = firstAtOrPast(span.t_begin), last = firstAtOrPast(span.t_end); k < last;) {
+        int end = std::min(last, k + kSimdRunMax);
         bool go_on = run(k, end);
         taken += end - k;
         if (!go_on) return taken;
