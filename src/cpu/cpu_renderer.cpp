@@ -299,7 +299,14 @@ class Marcher {
           k = firstSampleAfter(ray, nextBrickEntry(ray, pos, [&](std::size_t b, float) { return keep(b); }), k, j);
           continue;
         }
-        brick_end = fixed_keep ? nextBrickEntry(ray, pos, [&](std::size_t b, float) { return !keep(b); }) : brick.t_exit;
+        if (fixed_keep) {
+          // The walk goes no further than this run can reach: an isosurface or an opaque
+          // composite ray usually ends within it, and the next run walks on from there.
+          const float t_reach = ray.t0 + (float(k + longest) + j) * step_;
+          brick_end = nextBrickEntry(ray, pos, [&](std::size_t b, float t_entry) { return t_entry >= t_reach || !keep(b); });
+        } else {
+          brick_end = brick.t_exit;
+        }
       }
       int end = runEnd(ray, k, n, longest, brick_end, j);
       bool go_on = visit(k, end);
