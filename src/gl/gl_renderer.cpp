@@ -1,5 +1,6 @@
 #include "gl/gl_renderer.h"
 
+#include <algorithm>
 #include <chrono>
 #include <map>
 #include <string>
@@ -287,15 +288,19 @@ Image GlRenderer::render(const RenderParams& params, GlStats* stats) {
   const int frames = params.march.y != 0.0f ? std::max(1, params.image.z) : 1;
   clearAccumulation(params.image.x, params.image.y);
   for (int f = 0; f < frames; ++f) addFrame(params, f);
+  // Read straight into the image (no second copy of it), then put the rows top-down.
   Image image(s.width, s.height);
-  std::vector<glm::vec4> rows(image.pixels.size());
-  glGetTextureImage(s.color, 0, GL_RGBA, GL_FLOAT, GLsizei(rows.size() * sizeof(glm::vec4)), rows.data());
+  glGetTextureImage(s.color, 0, GL_RGBA, GL_FLOAT, GLsizei(image.pixels.size() * sizeof(glm::vec4)),
+                    image.pixels.data());
   std::vector<GLuint> counts(std::size_t(s.width) * s.height);
   glGetNamedBufferSubData(s.sample_buffer, 0, GLsizeiptr(counts.size() * sizeof(GLuint)), counts.data());
   GLenum error = glGetError();
   if (error != GL_NO_ERROR) throw Error("OpenGL: rendering failed (GL error " + std::to_string(error) + ")");
-  for (int y = 0; y < s.height; ++y)  // GL rows run bottom-up; ours top-down
-    for (int x = 0; x < s.width; ++x) image.at(x, y) = rows[std::size_t(s.height - 1 - y) * s.width + x] / float(frames);
+  const std::size_t w = std::size_t(s.width);
+  for (int y = 0; y < s.height / 2; ++y)  // GL rows run bottom-up; ours top-down
+    std::swap_ranges(image.pixels.begin() + std::ptrdiff_t(y * w), image.pixels.begin() + std::ptrdiff_t((y + 1) * w),
+                     image.pixels.begin() + std::ptrdiff_t((s.height - 1 - y) * w));
+  for (glm::vec4& pixel : image.pixels) pixel /= float(frames);
   if (stats) {
     stats->ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     stats->samples = 0;
