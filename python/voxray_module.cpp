@@ -164,7 +164,8 @@ py::array_t<std::uint8_t> render(const py::object& subject, const py::object& sc
     throw Error("render: expected a voxray.Volume, a numpy array or a path");
   }
   voxray::Scene scene = voxray::sceneFromJson(root, "scene", std::filesystem::current_path());
-  if (threads < 0 || threads > 1024) throw Error("threads: must be from 1 to 1024, or 0 for all (as --threads)");
+  if (threads < 0 || threads > voxray::kMaxRenderThreads)
+    throw Error("threads: must be from 1 to " + std::to_string(voxray::kMaxRenderThreads) + ", or 0 for all (as --threads)");
   // The caller may have written to a borrowed array since it was wrapped.
   if (volume && volume->data.borrowed()) voxray::computeRange(*volume);
   voxray::Image image;

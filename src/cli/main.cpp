@@ -269,7 +269,7 @@ int main(int argc, char** argv) {
   render->add_option("--size", render_options.size, "image size WxH (overrides image.width/height)");
   render->add_option("--renderer", render_options.renderer, "cpu or gl")->check(CLI::IsMember({"cpu", "gl"}));
   render->add_option("--set", render_options.settings, "KEY=VALUE: set a scene key (JSON value or bare string)");
-  render->add_option("--threads", render_options.threads, "worker threads (default: all)")->check(CLI::Range(1, 1024));
+  render->add_option("--threads", render_options.threads, "worker threads (default: all)")->check(CLI::Range(1, kMaxRenderThreads));
   render->add_flag("--stats", render_options.stats, "print render statistics as one JSON line");
   render->add_option("--max-memory", max_memory, kMaxMemoryHelp)->option_text("SIZE");
 

@@ -13,6 +13,10 @@
 
 namespace voxray {
 
+// The most worker threads a render may ask for (the CLI's --threads, Python's threads=):
+// far above any machine's cores, low enough that a typo does not build a huge TBB arena.
+inline constexpr int kMaxRenderThreads = 1024;
+
 struct RenderStats {
   double ms = 0.0;
   std::uint64_t samples = 0;  // volume samples taken (gradient and bisection fetches not counted)
