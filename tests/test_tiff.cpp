@@ -13,6 +13,7 @@
 #include <fstream>
 #include <functional>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -58,6 +59,18 @@ std::uint16_t sampleFormatOf(ScalarType type) {
 // The test pattern: every voxel differs, so a wrong axis, page or byte order shows.
 double pattern(int i, int j, int k, double bias) { return i + 10 * j + 100 * k + bias; }
 
+// A pattern value as a sample of type T. Integer samples take it modulo their range: pages
+// larger than the type's range (an 8-bit stack with 300 in its pattern) are written by tests
+// that do not read the values back, and converting an out-of-range double straight to an
+// integer is undefined behaviour (UBSan: float-cast-overflow).
+template <typename T>
+T sampleOf(double value) {
+  if constexpr (std::is_integral_v<T>)
+    return T(std::int64_t(value));  // integer to integer: modulo 2^bits since C++20
+  else
+    return T(value);
+}
+
 // Writes dims[2] pages of dims[0] x dims[1] samples holding pattern(i, j, k, bias).
 void writeTiff(const fs::path& path, std::array<int, 3> dims, const TiffSpec& spec, double bias = 0.0) {
   TIFF* tif = TIFFOpen(path.c_str(), spec.mode);
@@ -90,7 +103,7 @@ void writeTiff(const fs::path& path, std::array<int, 3> dims, const TiffSpec& sp
       for (std::uint32_t j = 0; j < h; ++j)
         for (std::uint32_t i = 0; i < w; ++i)
           for (std::uint16_t c = 0; c < spec.samples; ++c)
-            page[(std::size_t(j) * w + i) * spec.samples + c] = T(pattern(int(i), int(j), k, bias));
+            page[(std::size_t(j) * w + i) * spec.samples + c] = sampleOf<T>(pattern(int(i), int(j), k, bias));
       const std::size_t pixel = sizeof(T) * spec.samples;
       if (spec.tile) {
         TIFFSetField(tif, TIFFTAG_TILEWIDTH, spec.tile);
