@@ -11,12 +11,12 @@
 #endif
 
 #include <tbb/blocked_range2d.h>
-#include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
 #include "core/blue_noise.h"
 #include "core/error.h"
 #include "core/empty_space.h"
+#include "cpu/parallel.h"
 #include "cpu/sampler.h"
 #include "cpu/simd_sampler.h"
 
@@ -578,17 +578,15 @@ void CpuRenderer::addFrame(const RenderParams& params, int frame, PixelRect rect
     visitScalarType(volume_.type, [&](auto tag) {
       using T = decltype(tag);
       Marcher<T> marcher(volume_, params, tf_, tf_step_, visible_cells_, grid_, occupied_);
-      arena.execute([&] {
-        tbb::parallel_for(tbb::blocked_range2d<int>(rect.y0, rect.y1, kTileSize, rect.x0, rect.x1, kTileSize),
-                          [&](const tbb::blocked_range2d<int>& tile) {
-                            FlushDenormalsScope flush_denormals;
-                            std::uint64_t samples = 0;
-                            for (int y = tile.rows().begin(); y < tile.rows().end(); ++y)
-                              for (int x = tile.cols().begin(); x < tile.cols().end(); ++x)
-                                sum.at(x, y) += marcher.pixel(x, y, frame, samples);
-                            total_samples += samples;
-                          });
-      });
+      parallelFor(arena, tbb::blocked_range2d<int>(rect.y0, rect.y1, kTileSize, rect.x0, rect.x1, kTileSize),
+                  [&](const tbb::blocked_range2d<int>& tile) {
+                    FlushDenormalsScope flush_denormals;
+                    std::uint64_t samples = 0;
+                    for (int y = tile.rows().begin(); y < tile.rows().end(); ++y)
+                      for (int x = tile.cols().begin(); x < tile.cols().end(); ++x)
+                        sum.at(x, y) += marcher.pixel(x, y, frame, samples);
+                    total_samples += samples;
+                  });
     });
   }
   if (stats) {
