@@ -1,13 +1,6 @@
 cmake_minimum_required(VERSION 3.25)
 project(voxray VERSION 0.1.0 LANGUAGES C CXX)
 
-# VOXRAY_FUZZ builds only the libFuzzer harnesses of fuzz/ (clang; no GL, viewer or Python).
-option(VOXRAY_FUZZ "Build only the libFuzzer harnesses in fuzz/ (needs CMAKE_CXX_COMPILER=clang++)" OFF)
-if(VOXRAY_FUZZ)
-  add_subdirectory(fuzz)
-  return()
-endif()
-
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
@@ -17,13 +10,18 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 add_compile_options(-Wall -Wextra)
 
-# VOXRAY_SANITIZE: a sanitizer build for scripts/sanitize (docs/RELIABILITY.md).
+# VOXRAY_SANITIZE: a sanitizer build for scripts/sanitize and scripts/fuzz (docs/RELIABILITY.md).
 #   address,undefined  AddressSanitizer + UndefinedBehaviorSanitizer, a UBSan finding aborts
 #   thread             ThreadSanitizer
 # Every voxray target is instrumented; the system libraries (TBB, GDCM, teem, libtiff, Mesa...)
 # are not. The Python module is left out of a sanitizer build: an instrumented extension cannot
 # be loaded into Debian's uninstrumented interpreter without preloading the runtime.
 set(VOXRAY_SANITIZE "" CACHE STRING "Sanitizers for every voxray target: address,undefined or thread (empty: none)")
+# VOXRAY_FUZZ: also build the libFuzzer harnesses of fuzz/ (clang, VOXRAY_SANITIZE=address,undefined).
+# voxray_core and voxray_io then get libFuzzer's coverage instrumentation (-fsanitize=fuzzer-no-link)
+# as well, so that one build directory serves both the test suite under ASan + UBSan and the
+# harnesses (scripts/sanitize address, scripts/fuzz: build-asan/).
+option(VOXRAY_FUZZ "Also build the libFuzzer harnesses in fuzz/ (clang, VOXRAY_SANITIZE=address,undefined)" OFF)
 if(VOXRAY_SANITIZE)
   if(NOT VOXRAY_SANITIZE MATCHES "^(address,undefined|undefined,address|address|undefined|thread)$")
     message(FATAL_ERROR "VOXRAY_SANITIZE must be address,undefined or thread, not '${VOXRAY_SANITIZE}'")
@@ -34,6 +32,11 @@ if(VOXRAY_SANITIZE)
   endif()
   add_compile_options(${VOXRAY_SANITIZER_FLAGS})
   add_link_options(${VOXRAY_SANITIZER_FLAGS})
+endif()
+if(VOXRAY_FUZZ AND NOT (CMAKE_CXX_COMPILER_ID MATCHES "Clang" AND VOXRAY_SANITIZE MATCHES "address"
+                        AND VOXRAY_SANITIZE MATCHES "undefined"))
+  message(FATAL_ERROR "VOXRAY_FUZZ needs clang (libFuzzer) and VOXRAY_SANITIZE=address,undefined: "
+                      "configure with -DCMAKE_CXX_COMPILER=clang++ -DVOXRAY_SANITIZE=address,undefined")
 endif()
 
 find_package(TBB REQUIRED)
@@ -60,6 +63,12 @@ add_library(voxray_io STATIC ${VOXRAY_IO_SOURCES})
 target_include_directories(voxray_io PRIVATE ${TEEM_INCLUDE_DIR} ${NIFTI_INCLUDE_DIR})
 target_link_libraries(voxray_io PUBLIC voxray_core PRIVATE ${VOXRAY_IO_LIBRARIES})
 target_compile_definitions(voxray_io PUBLIC VOXRAY_PRESET_DIR="${CMAKE_CURRENT_SOURCE_DIR}/presets")
+
+if(VOXRAY_FUZZ)
+  target_compile_options(voxray_core PRIVATE -fsanitize=fuzzer-no-link)
+  target_compile_options(voxray_io PRIVATE -fsanitize=fuzzer-no-link)
+  add_subdirectory(fuzz)
+endif()
 
 # cpu: the multi-threaded CPU ray marcher.
 # Highway: portable SIMD with runtime dispatch (libhwy-dev).
@@ -111,8 +120,16 @@ target_compile_definitions(voxray_tests PRIVATE
   VOXRAY_SHARED_DATA="${CMAKE_CURRENT_SOURCE_DIR}/../shared/data"
   VOXRAY_EXE="$<TARGET_FILE:voxray>")
 add_dependencies(voxray_tests voxray)
+if(VOXRAY_SANITIZE)
+  # The test files and the CLI's main() only drive the libraries, which stay at -O1: at -O0 they
+  # compile in about 40% of the time under the sanitizers (test_dicom.cpp 11 s for 26 s, main.cpp
+  # 12 s for 31 s, clang 14 with ASan + UBSan).
+  target_compile_options(voxray_tests PRIVATE -O0)
+  target_compile_options(voxray PRIVATE -O0)
+endif()
 include(GoogleTest)
 gtest_discover_tests(voxray_tests DISCOVERY_TIMEOUT 60)
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${CMAKE_CURRENT_SOURCE_DIR}/tests/slow_tests.cmake)
 if(VOXRAY_SANITIZE STREQUAL "thread")
   # The tests that render on several threads (oneTBB tiles), alone: what scripts/sanitize runs
   # under ThreadSanitizer, without building every other test and the CLI.
@@ -125,11 +142,12 @@ if(VOXRAY_SANITIZE STREQUAL "thread")
     VOXRAY_EXE="$<TARGET_FILE:voxray>")
 endif()
 
-# bench: repeated renders in one process (see bench/README.md).
-add_executable(voxray_bench bench/voxray_bench.cpp)
+# bench: repeated renders in one process (see bench/README.md). Not built by default (no test
+# needs them): scripts/bench builds both with --target voxray_bench bare_loop.
+add_executable(voxray_bench EXCLUDE_FROM_ALL bench/voxray_bench.cpp)
 target_link_libraries(voxray_bench PRIVATE voxray_io voxray_cpu voxray_gl CLI11::CLI11 PkgConfig::EPOXY)
 # The speed limit of the CPU marcher: the same rays and tiles, trilinear samples only.
-add_executable(bare_loop bench/bare_loop.cpp)
+add_executable(bare_loop EXCLUDE_FROM_ALL bench/bare_loop.cpp)
 target_link_libraries(bare_loop PRIVATE voxray_io voxray_cpu CLI11::CLI11 TBB::tbb)
 
 # render: one scene -> picture path (CPU or GL) shared by the CLI and the Python module.

@@ -1,5 +1,5 @@
-# The packages, sources and link libraries of the core and io libraries, shared by the main
-# build and fuzz/ so that a new loader enters both.
+# The packages, sources and link libraries of the core and io libraries (the fuzz harnesses of
+# fuzz/ link the same voxray_io, so that a new loader enters both).
 get_filename_component(VOXRAY_ROOT ${CMAKE_CURRENT_LIST_DIR}/.. ABSOLUTE)
 find_package(glm REQUIRED)
 find_package(nlohmann_json REQUIRED)

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Writes the libFuzzer seed corpora: build-fuzz/corpus/<harness>/ (see docs/RELIABILITY.md).
+"""Writes the libFuzzer seed corpora: build-asan/fuzz/corpus/<harness>/ (see docs/RELIABILITY.md).
 
 Seeds are the headers of ../shared/data (the first few KB of each file, the NIfTI headers
 gunzipped, cut to the header and re-gzipped, also shrunk to small valid 4 x 4 x 4 volumes),
