@@ -139,6 +139,15 @@ TEST(FuzzRegressions, DicomPreambleWithoutTheMetaGroupIsRefusedBeforeGdcm) {
   test::expectLoadError([&] { loadVolume(path); }, path, "has the DICM preamble but no file meta information");
 }
 
+// fuzz_dicom, 900 s run (fuzz/findings/dicom-oom-880b88dd.dcm, 2.4 KB): a bare data set (no
+// preamble) whose first element is (0000,1000), a command-group tag. GDCM guessed at the
+// encoding from it, read a length out of a value and allocated 842 MB; the walk now refuses a
+// group 0000 element at the top level before GDCM reads anything.
+TEST(FuzzRegressions, DicomCommandGroupElementIsRefusedBeforeGdcm) {
+  const std::filesystem::path path = std::filesystem::path(VOXRAY_SOURCE_DIR) / "fuzz/findings/dicom-oom-880b88dd.dcm";
+  test::expectLoadError([&] { loadVolume(path); }, path, "element (0000,1000) at byte 0 is a command element (group 0000)");
+}
+
 // fuzz_tiff (fuzz/findings/tiff-oom-3efd5eb8.tif, 388 bytes): one uncompressed page declaring
 // 67 108 864 x 4 float32 samples with a 64-byte strip; the loader allocated the whole volume
 // (1 GB) before libtiff failed on the strip. A page larger than the file can decode to under its

@@ -262,6 +262,10 @@ class StructureWalk {
       if (!first && tag <= previous) fail(e, "is out of order (after " + tagText(previous >> 16, previous & 0xffff) + ")");
       first = false;
       previous = tag;
+      // Group 0000 is DIMSE's command set, always implicit VR, never part of a file's data set
+      // (PS3.7, PS3.10). GDCM then guesses at the encoding and read a length out of a value
+      // (fuzz/findings/dicom-oom-880b88dd.dcm: 842 MB allocated for a 2.4 KB file).
+      if (top && e.group == 0x0000) fail(e, "is a command element (group 0000), which a DICOM file does not hold");
       if (top) {
         if (e.group == 0x0028 || (e.group == 0x0020 && (e.element == 0x0032 || e.element == 0x0037)))
           layout_.imageAttributes = true;
