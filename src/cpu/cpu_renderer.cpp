@@ -201,9 +201,14 @@ class Marcher {
     }
     return {grid_.index(b), t_exit};
   }
+  // The lattice index of the first sample t0 + (k + j)·Δ at or past t (as a float: it may
+  // be negative or huge). Every walk below derives its sample indices from this one rule.
+  [[gnu::always_inline]] float latticeIndexAtOrPast(const IndexRay& ray, float t, float j) const {
+    return std::ceil((t - ray.t0) / step_ - j);
+  }
   // The index of the first sample at or past t_exit, and at least k + 1.
   [[gnu::always_inline]] int firstSampleAfter(const IndexRay& ray, float t_exit, int k, float j) const {
-    float next = std::ceil((t_exit - ray.t0) / step_ - j);
+    float next = latticeIndexAtOrPast(ray, t_exit, j);
     return next > float(k) ? int(std::min(next, 1e8f)) : k + 1;
   }
   // From a brick to skip (the one holding `pos`), walks the bricks the ray passes through
@@ -374,12 +379,8 @@ class Marcher {
       return overflow;
     });
     if (overflow || !close(std::numeric_limits<float>::infinity())) return -1;
-    // The lattice samples in [t_begin, t_end): the first at or past each end (any rounding
-    // serves: see above).
-    const float inverse_step = 1.0f / step_;
-    auto firstAtOrPast = [&](float t) {
-      return int(std::clamp(std::ceil((t - ray.t0) * inverse_step - j), 0.0f, float(n)));
-    };
+    // The lattice samples in [t_begin, t_end): the first at or past each end.
+    auto firstAtOrPast = [&](float t) { return int(std::clamp(latticeIndexAtOrPast(ray, t, j), 0.0f, float(n))); };
     // Takes the brick with the largest key left, then keeps only the bricks that can still
     // pass the running extreme (after the first, usually few) and finds the next.
     std::int64_t taken = 0;
@@ -412,7 +413,7 @@ class Marcher {
   [[gnu::always_inline]] int runEnd(const IndexRay& ray, int k, int n, int longest, float t_limit, float j) const {
     int end = std::min(n, k + longest);
     if (t_limit < std::numeric_limits<float>::infinity()) {
-      float first_outside = std::ceil((t_limit - ray.t0) / step_ - j);
+      float first_outside = latticeIndexAtOrPast(ray, t_limit, j);
       end = std::min(end, std::max(k + 1, int(std::min(first_outside, 1e8f))));
       // The per-sample walkers (and the shader) test t >= t_limit on each sample's rounded
       // t; end the run where that test would, so both take the same samples.
@@ -422,7 +423,7 @@ class Marcher {
   }
   // Number of samples t0 + (k + j)·Δ below t1.
   int sampleCount(const IndexRay& ray, float j) const {
-    float n = std::ceil((ray.t1 - ray.t0) / step_ - j);
+    float n = latticeIndexAtOrPast(ray, ray.t1, j);
     return n > 0.0f ? int(std::min(n, 1e8f)) : 0;
   }
 
