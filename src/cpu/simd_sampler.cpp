@@ -4,6 +4,7 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 
 #include <optional>
+#include <type_traits>
 
 #include <hwy/highway.h>
 #include <hwy/contrib/math/math-inl.h>
@@ -15,10 +16,11 @@ namespace voxray {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
-// The volume as broadcast vectors, and its reads. Gathers have 32-bit lanes; 8- and
-// 16-bit voxels come from 32-bit words that lie inside the data (shifted per lane), so
-// no read ever leaves the volume.
-template <class DF>
+// The volume as broadcast vectors, and its reads, for voxels of type kType (u8, u16, i16 or
+// f32: a compile-time choice, so that no read branches on the type). Gathers have 32-bit
+// lanes; 8- and 16-bit voxels come from 32-bit words that lie inside the data (shifted per
+// lane), so no read ever leaves the volume.
+template <class DF, ScalarType kType>
 struct Lattice {
   using VF = hn::Vec<DF>;
   using DI = hn::RebindToSigned<DF>;
@@ -29,7 +31,7 @@ struct Lattice {
   DU du;
   const SimdVolume& v;
   const int32_t* base;
-  int size;       // bytes per voxel
+  static constexpr int size = kType == ScalarType::u8 ? 1 : (kType == ScalarType::f32 ? 4 : 2);  // bytes per voxel
   bool pairs;     // dx = 1: both voxels of an x pair come from one 32-bit word (8/16-bit)
   bool rows;      // every axis has >= 4 voxels: the 12-row gradient can be used
   VF max_x, max_y, max_z;
@@ -38,7 +40,6 @@ struct Lattice {
   explicit Lattice(const SimdVolume& volume)
       : v(volume),
         base(reinterpret_cast<const int32_t*>(volume.data)),
-        size(volume.type == ScalarType::u8 ? 1 : (volume.type == ScalarType::f32 ? 4 : 2)),
         pairs(volume.dx == 1 && size < 4),
         rows(volume.max[0] >= 3.0f && volume.max[1] >= 3.0f && volume.max[2] >= 3.0f),
         max_x(hn::Set(df, volume.max[0])), max_y(hn::Set(df, volume.max[1])), max_z(hn::Set(df, volume.max[2])),
@@ -50,11 +51,11 @@ struct Lattice {
   VF ToFloat(hn::Vec<DU> bits) const { return hn::ConvertTo(df, hn::BitCast(di, bits)); }
   // The low and high 16-bit halves of 32-bit words, signed or not as the voxel type.
   VF Low16(VI word) const {
-    if (v.type == ScalarType::i16) return hn::ConvertTo(df, hn::ShiftRight<16>(hn::ShiftLeft<16>(word)));
+    if constexpr (kType == ScalarType::i16) return hn::ConvertTo(df, hn::ShiftRight<16>(hn::ShiftLeft<16>(word)));
     return ToFloat(hn::And(hn::BitCast(du, word), hn::Set(du, 0xFFFFu)));
   }
   VF High16(VI word) const {
-    if (v.type == ScalarType::i16) return hn::ConvertTo(df, hn::ShiftRight<16>(word));
+    if constexpr (kType == ScalarType::i16) return hn::ConvertTo(df, hn::ShiftRight<16>(word));
     return ToFloat(hn::ShiftRight<16>(hn::BitCast(du, word)));
   }
 
@@ -67,9 +68,9 @@ struct Lattice {
   }
   // One voxel at byte offset `offset`.
   VF Fetch(VI offset) const {
-    if (size == 4) return hn::BitCast(df, hn::GatherOffset(di, base, offset));  // float32
+    if constexpr (size == 4) return hn::BitCast(df, hn::GatherOffset(di, base, offset));  // float32
     auto word = WordAt(offset);
-    if (size == 1) return ToFloat(hn::And(word, hn::Set(du, 0xFFu)));
+    if constexpr (size == 1) return ToFloat(hn::And(word, hn::Set(du, 0xFFu)));
     return Low16(hn::BitCast(di, word));
   }
   // The voxel at byte offset `offset` and its +x neighbour (which exists: a cell's lower
@@ -81,7 +82,7 @@ struct Lattice {
       return;
     }
     auto word = WordAt(offset);
-    if (size == 1) {
+    if constexpr (size == 1) {
       first = ToFloat(hn::And(word, hn::Set(du, 0xFFu)));
       second = ToFloat(hn::And(hn::ShiftRight<8>(word), hn::Set(du, 0xFFu)));
     } else {
@@ -92,14 +93,14 @@ struct Lattice {
   // Voxels x-1 .. x+2 of a row, `offset` the byte offset of x-1 (the caller keeps x-1 and
   // x+2 inside the row).
   void FetchRow4(VI offset, VF a[4]) const {
-    if (size == 1) {
+    if constexpr (size == 1) {
       auto word = hn::BitCast(du, hn::GatherOffset(di, base, offset));
       const auto byte = hn::Set(du, 0xFFu);
       a[0] = ToFloat(hn::And(word, byte));
       a[1] = ToFloat(hn::And(hn::ShiftRight<8>(word), byte));
       a[2] = ToFloat(hn::And(hn::ShiftRight<16>(word), byte));
       a[3] = ToFloat(hn::ShiftRight<24>(word));
-    } else if (size == 2) {
+    } else if constexpr (size == 2) {
       auto w0 = hn::GatherOffset(di, base, offset), w1 = hn::GatherOffset(di, base, hn::Add(offset, hn::Set(di, 4)));
       a[0] = Low16(w0), a[1] = High16(w0), a[2] = Low16(w1), a[3] = High16(w1);
     } else {
@@ -213,11 +214,12 @@ struct RaySamples {
   VF Z(VF t) const { return hn::Add(o_z, hn::Mul(t, d_z)); }
 };
 
-void SampleRun(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
-               int first, int count, float* HWY_RESTRICT out) {
+template <ScalarType kType>
+void SampleRunOf(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
+                 int first, int count, float* HWY_RESTRICT out) {
   const hn::ScalableTag<float> df;
   const int lanes = int(hn::Lanes(df));
-  const Lattice<decltype(df)> lattice(v);
+  const Lattice<decltype(df), kType> lattice(v);
   const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
   alignas(64) float buffer[kSimdRunMax + 16];
   for (int i = 0; i < count; i += lanes) {
@@ -228,14 +230,15 @@ void SampleRun(const SimdVolume& v, const float* origin, const float* direction,
   for (int i = 0; i < count; ++i) out[i] = buffer[i];
 }
 
-int ReduceRun(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
-              int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum, int* skipped) {
+template <ScalarType kType>
+int ReduceRunOf(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
+                int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum, int* skipped) {
   const hn::ScalableTag<float> df;
   const int lanes = int(hn::Lanes(df));
-  const Lattice<decltype(df)> lattice(v);
+  const Lattice<decltype(df), kType> lattice(v);
   const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
   const auto stop_low = hn::Set(df, stop_lo), stop_high = hn::Set(df, stop_hi);
-  const bool floats = v.type == ScalarType::f32;
+  constexpr bool floats = kType == ScalarType::f32;
   const auto all_lanes = hn::FirstN(df, size_t(lanes));
   auto low = hn::Set(df, *lo), high = hn::Set(df, *hi), total = hn::Zero(df);
   int folded = count;
@@ -300,17 +303,18 @@ struct ShiftUpFillOne {
   }
 };
 
-int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origin, const float* direction,
-                 float t0, float j, float step, int first, int count, float stop_transmittance,
-                 float* HWY_RESTRICT color, float* HWY_RESTRICT transmittance) {
+template <ScalarType kType>
+int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* origin, const float* direction,
+                   float t0, float j, float step, int first, int count, float stop_transmittance,
+                   float* HWY_RESTRICT color, float* HWY_RESTRICT transmittance) {
   const hn::ScalableTag<float> df;
   const hn::RebindToSigned<decltype(df)> di;
   using VF = hn::Vec<decltype(df)>;
   const int lanes = int(hn::Lanes(df));
-  const Lattice<decltype(df)> lattice(v);
+  const Lattice<decltype(df), kType> lattice(v);
   const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
   const bool rows = s.gradient_h == 1.0f && lattice.rows;
-  const bool floats = v.type == ScalarType::f32;  // only float voxels can be NaN or Inf
+  constexpr bool floats = kType == ScalarType::f32;  // only float voxels can be NaN or Inf
   const auto all_lanes = hn::FirstN(df, size_t(lanes));
   const auto zero = hn::Zero(df), one = hn::Set(df, 1.0f);
   const auto tf_lo = hn::Set(df, s.tf_lo), tf_scale = hn::Set(df, s.tf_scale);
@@ -420,6 +424,39 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
   }
   *transmittance = T;
   return count;
+}
+
+// Calls body(std::integral_constant<ScalarType, type>) for the volume's voxel type, one of
+// those simdSupports accepts.
+template <class Body>
+HWY_INLINE decltype(auto) ForVoxelType(ScalarType type, Body&& body) {
+  switch (type) {
+    case ScalarType::u16: return body(std::integral_constant<ScalarType, ScalarType::u16>());
+    case ScalarType::i16: return body(std::integral_constant<ScalarType, ScalarType::i16>());
+    case ScalarType::f32: return body(std::integral_constant<ScalarType, ScalarType::f32>());
+    default: return body(std::integral_constant<ScalarType, ScalarType::u8>());
+  }
+}
+
+void SampleRun(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
+               int first, int count, float* HWY_RESTRICT out) {
+  ForVoxelType(v.type, [&](auto type) { SampleRunOf<decltype(type)::value>(v, origin, direction, t0, j, step, first, count, out); });
+}
+
+int ReduceRun(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
+              int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum, int* skipped) {
+  return ForVoxelType(v.type, [&](auto type) {
+    return ReduceRunOf<decltype(type)::value>(v, origin, direction, t0, j, step, first, count, stop_lo, stop_hi, lo, hi, sum, skipped);
+  });
+}
+
+int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origin, const float* direction,
+                 float t0, float j, float step, int first, int count, float stop_transmittance,
+                 float* HWY_RESTRICT color, float* HWY_RESTRICT transmittance) {
+  return ForVoxelType(v.type, [&](auto type) {
+    return CompositeRunOf<decltype(type)::value>(v, s, origin, direction, t0, j, step, first, count, stop_transmittance, color,
+                                  transmittance);
+  });
 }
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
