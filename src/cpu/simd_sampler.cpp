@@ -137,50 +137,68 @@ struct Lattice {
   // neighbours lie inside the volume (1 <= p < n - 2 on every axis; other lanes give
   // unused numbers from reads that stay inside). Trilinear interpolation is linear and
   // shift-invariant, so this is the trilinear interpolation of the voxels' own central
-  // differences: 12 rows of voxels instead of 6 x 8 single voxels.
-  void RowDifferences(VF px, VF py, VF pz, VF& dx, VF& dy, VF& dz) const {
+  // differences: 12 rows of voxels instead of 6 x 8 single voxels. In two parts: the cell's
+  // own four rows (x-1 .. x+2), which also give the trilinear value, then the eight rows
+  // beside them in y and z.
+  struct CellRows {
+    VI b;                      // byte offset of voxel (i, j, k)
+    VF fx, fy, fz;             // the position within the cell
+    VF r[2][2], gx[2][2];      // [y][z]: values along x at fx, and the x differences
+  };
+  CellRows FetchCellRows(VF px, VF py, VF pz) const {
     const auto one = hn::Set(df, 1.0f);
     auto cx = hn::Min(hn::Max(px, one), hn::Sub(max_x, hn::Set(df, 2.0f)));
     auto cy = hn::Min(hn::Max(py, one), hn::Sub(max_y, hn::Set(df, 2.0f)));
     auto cz = hn::Min(hn::Max(pz, one), hn::Sub(max_z, hn::Set(df, 2.0f)));
     auto ix = hn::ConvertTo(di, cx), iy = hn::ConvertTo(di, cy), iz = hn::ConvertTo(di, cz);
-    auto fx = hn::Sub(px, hn::ConvertTo(df, ix)), fy = hn::Sub(py, hn::ConvertTo(df, iy)),
-         fz = hn::Sub(pz, hn::ConvertTo(df, iz));
-    auto b = hn::Mul(hn::Add(ix, hn::Add(hn::Mul(iy, sy), hn::Mul(iz, sz))), bytes);  // voxel (i, j, k)
+    CellRows cell;
+    cell.fx = hn::Sub(px, hn::ConvertTo(df, ix)), cell.fy = hn::Sub(py, hn::ConvertTo(df, iy)),
+    cell.fz = hn::Sub(pz, hn::ConvertTo(df, iz));
+    cell.b = hn::Mul(hn::Add(ix, hn::Add(hn::Mul(iy, sy), hn::Mul(iz, sz))), bytes);
     const auto y1 = hn::Mul(sy, bytes), z1 = hn::Mul(sz, bytes);
-    // The four rows of the cell: values along x and the x differences.
     VF a[4];
-    VF r[2][2], gx[2][2];  // [y][z]
     for (int y = 0; y < 2; ++y)
       for (int z = 0; z < 2; ++z) {
-        auto row = hn::Add(b, hn::Add(y ? y1 : hn::Zero(di), z ? z1 : hn::Zero(di)));
+        auto row = hn::Add(cell.b, hn::Add(y ? y1 : hn::Zero(di), z ? z1 : hn::Zero(di)));
         FetchRow4(hn::Sub(row, bytes), a);
-        r[y][z] = Lerp(a[1], a[2], fx);
-        gx[y][z] = Lerp(hn::Sub(a[2], a[0]), hn::Sub(a[3], a[1]), fx);
+        cell.r[y][z] = Lerp(a[1], a[2], cell.fx);
+        cell.gx[y][z] = Lerp(hn::Sub(a[2], a[0]), hn::Sub(a[3], a[1]), cell.fx);
       }
-    // Rows one before and one after the cell in y and in z.
+    return cell;
+  }
+  // The trilinear value from the cell's rows: for interior lanes, the same numbers as
+  // Trilinear (the same corners, lerped in the same order).
+  static VF CellValue(const CellRows& c) {
+    return Lerp(Lerp(c.r[0][0], c.r[1][0], c.fy), Lerp(c.r[0][1], c.r[1][1], c.fy), c.fz);
+  }
+  void CellDifferences(const CellRows& c, VF& dx, VF& dy, VF& dz) const {
+    const auto y1 = hn::Mul(sy, bytes), z1 = hn::Mul(sz, bytes);
     auto rowValue = [&](VI row) {
       VF first, second;
       FetchPair(row, first, second);
-      return Lerp(first, second, fx);
+      return Lerp(first, second, c.fx);
     };
     const auto y2 = hn::Add(y1, y1), z2 = hn::Add(z1, z1);
     VF y_before[2], y_after[2], z_before[2], z_after[2];
     for (int z = 0; z < 2; ++z) {
-      auto plane = z ? hn::Add(b, z1) : b;
+      auto plane = z ? hn::Add(c.b, z1) : c.b;
       y_before[z] = rowValue(hn::Sub(plane, y1));
       y_after[z] = rowValue(hn::Add(plane, y2));
     }
     for (int y = 0; y < 2; ++y) {
-      auto line = y ? hn::Add(b, y1) : b;
+      auto line = y ? hn::Add(c.b, y1) : c.b;
       z_before[y] = rowValue(hn::Sub(line, z1));
       z_after[y] = rowValue(hn::Add(line, z2));
     }
-    dx = Lerp(Lerp(gx[0][0], gx[1][0], fy), Lerp(gx[0][1], gx[1][1], fy), fz);
-    dy = Lerp(Lerp(hn::Sub(r[1][0], y_before[0]), hn::Sub(y_after[0], r[0][0]), fy),
-              Lerp(hn::Sub(r[1][1], y_before[1]), hn::Sub(y_after[1], r[0][1]), fy), fz);
-    dz = Lerp(Lerp(hn::Sub(r[0][1], z_before[0]), hn::Sub(z_after[0], r[0][0]), fz),
-              Lerp(hn::Sub(r[1][1], z_before[1]), hn::Sub(z_after[1], r[1][0]), fz), fy);
+    const auto fy = c.fy, fz = c.fz;
+    dx = Lerp(Lerp(c.gx[0][0], c.gx[1][0], fy), Lerp(c.gx[0][1], c.gx[1][1], fy), fz);
+    dy = Lerp(Lerp(hn::Sub(c.r[1][0], y_before[0]), hn::Sub(y_after[0], c.r[0][0]), fy),
+              Lerp(hn::Sub(c.r[1][1], y_before[1]), hn::Sub(y_after[1], c.r[0][1]), fy), fz);
+    dz = Lerp(Lerp(hn::Sub(c.r[0][1], z_before[0]), hn::Sub(z_after[0], c.r[0][0]), fz),
+              Lerp(hn::Sub(c.r[1][1], z_before[1]), hn::Sub(z_after[1], c.r[1][0]), fz), fy);
+  }
+  void RowDifferences(VF px, VF py, VF pz, VF& dx, VF& dy, VF& dz) const {
+    CellDifferences(FetchCellRows(px, py, pz), dx, dy, dz);
   }
   // Lanes for which RowDifferences holds.
   hn::Mask<DF> RowInterior(VF px, VF py, VF pz) const {
@@ -314,6 +332,7 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
   const Lattice<decltype(df), kType> lattice(v);
   const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
   const bool rows = s.gradient_h == 1.0f && lattice.rows;
+  const bool cell_rows_usable = rows && s.shading && kType == ScalarType::u8;
   constexpr bool floats = kType == ScalarType::f32;  // only float voxels can be NaN or Inf
   const auto all_lanes = hn::FirstN(df, size_t(lanes));
   const auto zero = hn::Zero(df), one = hn::Set(df, 1.0f);
@@ -338,7 +357,20 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
   for (int i = 0; i < count; i += lanes) {
     auto t = ray.T(df, first + i);
     auto px = ray.X(t), py = ray.Y(t), pz = ray.Z(t);
-    auto value = lattice.Trilinear(px, py, pz);
+    // 8-bit voxels with shading on: where every lane of the run is inside the row stencil,
+    // the cell's own four rows give the value and are kept for the gradient, which then needs
+    // eight more rows instead of twelve (a row of four 8-bit voxels is one gather, as is the
+    // voxel pair Trilinear reads).
+    typename Lattice<decltype(df), kType>::CellRows cell_rows;
+    const bool from_cell_rows = cell_rows_usable && hn::AllTrue(df, hn::Or(hn::Not(hn::FirstN(df, size_t(count - i))),
+                                                                       lattice.RowInterior(px, py, pz)));
+    VF value;
+    if (from_cell_rows) {
+      cell_rows = lattice.FetchCellRows(px, py, pz);
+      value = lattice.CellValue(cell_rows);
+    } else {
+      value = lattice.Trilinear(px, py, pz);
+    }
 
     // The TF, as TransferTable::lookup: a value that is not finite is transparent (entry 0).
     const auto in_run = hn::FirstN(df, size_t(count - i));  // the lanes of this run
@@ -367,7 +399,9 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
     auto shaded = hn::And(visible, hn::Ge(value, threshold));
     if (s.shading && !hn::AllFalse(df, shaded)) {
       VF dx, dy, dz;
-      if (rows && hn::AllTrue(df, hn::Or(hn::Not(shaded), lattice.RowInterior(px, py, pz)))) {
+      if (from_cell_rows) {
+        lattice.CellDifferences(cell_rows, dx, dy, dz);
+      } else if (rows && hn::AllTrue(df, hn::Or(hn::Not(shaded), lattice.RowInterior(px, py, pz)))) {
         lattice.RowDifferences(px, py, pz, dx, dy, dz);
       } else {
         dx = hn::Sub(lattice.Trilinear(hn::Add(px, h), py, pz), lattice.Trilinear(hn::Sub(px, h), py, pz));
