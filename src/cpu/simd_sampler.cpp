@@ -35,7 +35,8 @@ struct Lattice {
   bool pairs;     // dx = 1: both voxels of an x pair come from one 32-bit word (8/16-bit)
   bool rows;      // every axis has >= 4 voxels: the 12-row gradient can be used
   VF max_x, max_y, max_z;
-  VI lo_x, lo_y, lo_z, sy, sz, bytes, ox, oy, oz, last_word;
+  VI lo_x, lo_y, lo_z, bytes, ox, oy, oz, last_word;
+  VI row_bytes, plane_bytes;  // byte strides of y and z
 
   explicit Lattice(const SimdVolume& volume)
       : v(volume),
@@ -44,9 +45,16 @@ struct Lattice {
         rows(volume.max[0] >= 3.0f && volume.max[1] >= 3.0f && volume.max[2] >= 3.0f),
         max_x(hn::Set(df, volume.max[0])), max_y(hn::Set(df, volume.max[1])), max_z(hn::Set(df, volume.max[2])),
         lo_x(hn::Set(di, volume.lower_max[0])), lo_y(hn::Set(di, volume.lower_max[1])), lo_z(hn::Set(di, volume.lower_max[2])),
-        sy(hn::Set(di, volume.stride_y)), sz(hn::Set(di, volume.stride_z)), bytes(hn::Set(di, size)),
+        bytes(hn::Set(di, size)),
         ox(hn::Set(di, volume.dx * size)), oy(hn::Set(di, volume.dy * size)), oz(hn::Set(di, volume.dz * size)),
-        last_word(hn::Set(di, int32_t(volume.bytes) - 4)) {}
+        last_word(hn::Set(di, int32_t(volume.bytes) - 4)),
+        row_bytes(hn::Set(di, int32_t(volume.stride_y * size))), plane_bytes(hn::Set(di, int32_t(volume.stride_z * size))) {}
+
+  // Byte offset of voxel (ix, iy, iz): two multiplies side by side, the voxel size a shift.
+  VI ByteOffset(VI ix, VI iy, VI iz) const {
+    return hn::Add(hn::ShiftLeft<size == 1 ? 0 : (size == 2 ? 1 : 2)>(ix),
+                   hn::Add(hn::Mul(iy, row_bytes), hn::Mul(iz, plane_bytes)));
+  }
 
   VF ToFloat(hn::Vec<DU> bits) const { return hn::ConvertTo(df, hn::BitCast(di, bits)); }
   // The low and high 16-bit halves of 32-bit words, signed or not as the voxel type.
@@ -120,7 +128,7 @@ struct Lattice {
          iz = hn::Min(hn::ConvertTo(di, pz), lo_z);
     auto fx = hn::Sub(px, hn::ConvertTo(df, ix)), fy = hn::Sub(py, hn::ConvertTo(df, iy)),
          fz = hn::Sub(pz, hn::ConvertTo(df, iz));
-    auto b = hn::Mul(hn::Add(ix, hn::Add(hn::Mul(iy, sy), hn::Mul(iz, sz))), bytes);
+    auto b = ByteOffset(ix, iy, iz);
     VF a, c;
     FetchPair(b, a, c);
     auto c00 = Lerp(a, c, fx);
@@ -154,8 +162,8 @@ struct Lattice {
     CellRows cell;
     cell.fx = hn::Sub(px, hn::ConvertTo(df, ix)), cell.fy = hn::Sub(py, hn::ConvertTo(df, iy)),
     cell.fz = hn::Sub(pz, hn::ConvertTo(df, iz));
-    cell.b = hn::Mul(hn::Add(ix, hn::Add(hn::Mul(iy, sy), hn::Mul(iz, sz))), bytes);
-    const auto y1 = hn::Mul(sy, bytes), z1 = hn::Mul(sz, bytes);
+    cell.b = ByteOffset(ix, iy, iz);
+    const auto y1 = row_bytes, z1 = plane_bytes;
     VF a[4];
     for (int y = 0; y < 2; ++y)
       for (int z = 0; z < 2; ++z) {
@@ -172,7 +180,7 @@ struct Lattice {
     return Lerp(Lerp(c.r[0][0], c.r[1][0], c.fy), Lerp(c.r[0][1], c.r[1][1], c.fy), c.fz);
   }
   void CellDifferences(const CellRows& c, VF& dx, VF& dy, VF& dz) const {
-    const auto y1 = hn::Mul(sy, bytes), z1 = hn::Mul(sz, bytes);
+    const auto y1 = row_bytes, z1 = plane_bytes;
     auto rowValue = [&](VI row) {
       VF first, second;
       FetchPair(row, first, second);
