@@ -2,7 +2,7 @@
 """Side-by-side benchmark: voxray against VTK (Debian python3-vtk9) on the same volume,
 camera, transfer function, shading, sample distance, jitter and image size.
 
-    bench/run_bench.py BUILD_DIR [--quick] [--frames N] [--sizes 512x512,...] [--scenes a.json,...]
+    bench/run_bench.py BUILD_DIR [--quick] [--frames N] [--rounds R] [--sizes 512x512,...] [--scenes a.json,...]
 
 For every scene and image size it runs, each in its own process:
   - voxray cpu (all threads) vs vtkFixedPointVolumeRayCastMapper (all threads),
@@ -107,6 +107,14 @@ def reference_key(scene, size, voxray_bench):
     return digest.hexdigest()[:16]
 
 
+def median_round(outs):
+    """The round whose median frame time is the median of the rounds (the lower one of an even
+    count), with the highest peak RSS of all rounds."""
+    pick = dict(sorted(outs, key=lambda out: out["median_ms"])[(len(outs) - 1) // 2])
+    pick["max_rss_mib"] = max(out["max_rss_mib"] for out in outs)
+    return pick
+
+
 def mode_label(scene_json):
     render = scene_json.get("render", {})
     mode = render.get("mode", "composite")
@@ -128,6 +136,8 @@ def main():
     ap.add_argument("--quick", action="store_true", help="512x512 only, 3 timed frames")
     ap.add_argument("--frames", type=int, default=5, help="timed frames per renderer (after --warmup)")
     ap.add_argument("--warmup", type=int, default=1)
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="measure each voxray/VTK pair this many times, alternating, and report the median round")
     ap.add_argument("--sizes", default="512x512,1024x1024")
     ap.add_argument("--scenes", default=DEFAULT_SCENES, help="comma-separated files in bench/scenes")
     ap.add_argument("--images", default="", help="where the PNGs are kept (default BUILD/bench-images)")
@@ -177,16 +187,26 @@ def main():
             log(f"{tag}: bare loop")
             bare = run_json([str(bare_loop), str(scene)] + size_arg + timing)
             simd_target = bare.get("simd_target", simd_target)
-            log(f"{tag}: voxray cpu, 1 thread")
-            single = run_json([str(voxray_bench), str(scene), "--renderer", "cpu", "--threads", "1"] + size_arg + timing)
             for ours, theirs, mapper in PAIRS:
                 mine_png, vtk_png = images / f"{tag}-voxray-{ours}.png", images / f"{tag}-vtk-{theirs}.png"
-                log(f"{tag}: voxray {ours}")
-                mine = run_json([str(voxray_bench), str(scene), "--renderer", ours, "-o", str(mine_png)] +
-                                size_arg + timing)
-                log(f"{tag}: VTK {mapper}")
-                theirs_out = run_json(XVFB + [str(HERE / "vtk_bench.py"), str(scene), "--mapper", theirs,
-                                              "-o", str(vtk_png)] + size_arg + timing)
+                # Rounds alternate voxray and VTK (and, for the CPU, voxray on one thread), so that
+                # each round's ratio compares runs seconds apart on this VM, whose speed drifts.
+                mine_rounds, vtk_rounds, single_rounds = [], [], []
+                for round_index in range(args.rounds):
+                    of = f" (round {round_index + 1} of {args.rounds})" if args.rounds > 1 else ""
+                    log(f"{tag}: voxray {ours}{of}")
+                    mine_rounds.append(run_json([str(voxray_bench), str(scene), "--renderer", ours, "-o",
+                                                 str(mine_png)] + size_arg + timing))
+                    if ours == "cpu":
+                        log(f"{tag}: voxray cpu, 1 thread{of}")
+                        single_rounds.append(run_json([str(voxray_bench), str(scene), "--renderer", "cpu",
+                                                       "--threads", "1"] + size_arg + timing))
+                    log(f"{tag}: VTK {mapper}{of}")
+                    vtk_rounds.append(run_json(XVFB + [str(HERE / "vtk_bench.py"), str(scene), "--mapper", theirs,
+                                                       "-o", str(vtk_png)] + size_arg + timing))
+                mine, theirs_out = median_round(mine_rounds), median_round(vtk_rounds)
+                single = median_round(single_rounds) if single_rounds else None
+                ratios = sorted(v["median_ms"] / m["median_ms"] for m, v in zip(mine_rounds, vtk_rounds))
                 if mine.get("gl_renderer"):
                     gl_strings["voxray"] = mine["gl_renderer"]
                 if theirs_out.get("gl_renderer"):
@@ -195,7 +215,7 @@ def main():
                 rows.append({
                     "scene": stem, "mode": mode_label(scene_json), "size": size, "ours": ours, "mapper": mapper,
                     "emulated": theirs == "fixed" and scene_json.get("render", {}).get("mode") == "isosurface",
-                    "mine": mine, "vtk": theirs_out, "single": single if ours == "cpu" else None,
+                    "mine": mine, "vtk": theirs_out, "single": single, "ratios": ratios,
                     "bare": bare if ours == "cpu" else None,
                     "psnr_mine": quality(mine_png, f"voxray {ours}"), "psnr_vtk": quality(vtk_png, mapper),
                 })
@@ -211,7 +231,10 @@ def main():
         f"OpenGL: {gl_strings.get('voxray', '?')} through EGL for voxray; "
         f"{gl_strings.get('vtk', '?')} through GLX under Xvfb for VTK {vtk_version}.",
         f"Command: `{command}` ({args.frames} timed frames per renderer after {args.warmup} warm-up frame(s), "
-        f"each renderer in its own process; times include reading the image back). The run took {elapsed_min:.0f} min.",
+        f"each renderer in its own process; times include reading the image back"
+        + (f"; {args.rounds} rounds alternating voxray and VTK, each row the median round, the VTK / voxray "
+           f"column with the range of the rounds' ratios in brackets" if args.rounds > 1 else "")
+        + f"). The run took {elapsed_min:.0f} min.",
         "",
         "Volumes: bundled LIDC chest CT (256×256×133 uint8, 1.41×1.41×2.5 mm) and the Colin27 brain "
         "(301×370×316 uint8, 0.5 mm, NIfTI sform world). Step 0.5 × smallest spacing; jitter on (the fixed-point "
@@ -230,6 +253,7 @@ def main():
     for r in rows:
         mine, theirs = r["mine"], r["vtk"]
         ratio = theirs["median_ms"] / mine["median_ms"]
+        spread = f" ({r['ratios'][0]:.2f}–{r['ratios'][-1]:.2f})" if len(r["ratios"]) > 1 else ""
         who = f"cpu ({mine['threads']} thr)" if r["ours"] == "cpu" else "gl (llvmpipe)"
         mapper = r["mapper"] + (" †" if r["emulated"] else "")
         def share(key):
@@ -240,7 +264,7 @@ def main():
             return f" (context {out['gl_context_mib']:.0f})" if out.get("gl_context_mib") else ""
         lines.append(
             f"| {r['scene']} | {r['mode']} | {r['size']} | {who} | {mine['median_ms']:.0f} | {mapper} | "
-            f"{theirs['median_ms']:.0f} | {ratio:.2f}× | {mine['samples_per_second'] / 1e6:.1f} | {share('samples_per_second')} | "
+            f"{theirs['median_ms']:.0f} | {ratio:.2f}×{spread} | {mine['samples_per_second'] / 1e6:.1f} | {share('samples_per_second')} | "
             f"{share('simd_samples_per_second')} | "
             f"{scaling} | {mine['max_rss_mib']:.0f}{context_note(mine)} / {theirs['max_rss_mib']:.0f} | "
             f"{fmt_psnr(r['psnr_mine'])} / {fmt_psnr(r['psnr_vtk'])} |")
