@@ -384,7 +384,8 @@ class Marcher {
     // Takes the brick with the largest key left, then keeps only the bricks that can still
     // pass the running extreme (after the first, usually few) and finds the next.
     std::int64_t taken = 0;
-    if (!(spans[best].key > (mip ? hi : -lo))) return 0;
+    auto bar = [&] { return mip ? hi : -lo; };  // the key a brick must pass to change the result
+    if (!(spans[best].key > bar())) return 0;
     while (best >= 0) {
       const Span span = spans[best];
       spans[best] = spans[--count];
@@ -395,11 +396,11 @@ class Marcher {
         if (!go_on) return taken;
         k = end;
       }
-      const float bar = mip ? hi : -lo;
+      const float passing = bar();
       int kept = 0;
       best = -1;
       for (int i = 0; i < count; ++i) {
-        if (!(spans[i].key > bar)) continue;
+        if (!(spans[i].key > passing)) continue;
         if (best < 0 || spans[i].key > spans[best].key) best = kept;
         spans[kept++] = spans[i];
       }

@@ -35,8 +35,7 @@ struct Lattice {
   bool pairs;     // dx = 1: both voxels of an x pair come from one 32-bit word (8/16-bit)
   bool rows;      // every axis has >= 4 voxels: the 12-row gradient can be used
   VF max_x, max_y, max_z;
-  VI lo_x, lo_y, lo_z, bytes, ox, oy, oz, last_word;
-  VI row_bytes, plane_bytes;  // byte strides of y and z
+  VI lo_x, lo_y, lo_z, bytes, ox, oy, oz, last_word;  // ox, oy, oz: byte offsets of the upper neighbours
 
   explicit Lattice(const SimdVolume& volume)
       : v(volume),
@@ -47,13 +46,13 @@ struct Lattice {
         lo_x(hn::Set(di, volume.lower_max[0])), lo_y(hn::Set(di, volume.lower_max[1])), lo_z(hn::Set(di, volume.lower_max[2])),
         bytes(hn::Set(di, size)),
         ox(hn::Set(di, volume.dx * size)), oy(hn::Set(di, volume.dy * size)), oz(hn::Set(di, volume.dz * size)),
-        last_word(hn::Set(di, int32_t(volume.bytes) - 4)),
-        row_bytes(hn::Set(di, int32_t(volume.stride_y * size))), plane_bytes(hn::Set(di, int32_t(volume.stride_z * size))) {}
+        last_word(hn::Set(di, int32_t(volume.bytes) - 4)) {}
 
   // Byte offset of voxel (ix, iy, iz): two multiplies side by side, the voxel size a shift.
+  // oy and oz are the row and plane strides in bytes, or 0 on a one-voxel axis, where the
+  // index is 0 too.
   VI ByteOffset(VI ix, VI iy, VI iz) const {
-    return hn::Add(hn::ShiftLeft<size == 1 ? 0 : (size == 2 ? 1 : 2)>(ix),
-                   hn::Add(hn::Mul(iy, row_bytes), hn::Mul(iz, plane_bytes)));
+    return hn::Add(hn::ShiftLeft<size == 1 ? 0 : (size == 2 ? 1 : 2)>(ix), hn::Add(hn::Mul(iy, oy), hn::Mul(iz, oz)));
   }
 
   VF ToFloat(hn::Vec<DU> bits) const { return hn::ConvertTo(df, hn::BitCast(di, bits)); }
@@ -163,7 +162,7 @@ struct Lattice {
     cell.fx = hn::Sub(px, hn::ConvertTo(df, ix)), cell.fy = hn::Sub(py, hn::ConvertTo(df, iy)),
     cell.fz = hn::Sub(pz, hn::ConvertTo(df, iz));
     cell.b = ByteOffset(ix, iy, iz);
-    const auto y1 = row_bytes, z1 = plane_bytes;
+    const auto y1 = oy, z1 = oz;  // every axis has >= 4 voxels here
     VF a[4];
     for (int y = 0; y < 2; ++y)
       for (int z = 0; z < 2; ++z) {
@@ -180,7 +179,7 @@ struct Lattice {
     return Lerp(Lerp(c.r[0][0], c.r[1][0], c.fy), Lerp(c.r[0][1], c.r[1][1], c.fy), c.fz);
   }
   void CellDifferences(const CellRows& c, VF& dx, VF& dy, VF& dz) const {
-    const auto y1 = row_bytes, z1 = plane_bytes;
+    const auto y1 = oy, z1 = oz;  // every axis has >= 4 voxels here
     auto rowValue = [&](VI row) {
       VF first, second;
       FetchPair(row, first, second);
@@ -370,8 +369,8 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
     // eight more rows instead of twelve (a row of four 8-bit voxels is one gather, as is the
     // voxel pair Trilinear reads).
     typename Lattice<decltype(df), kType>::CellRows cell_rows;
-    const bool from_cell_rows = cell_rows_usable && hn::AllTrue(df, hn::Or(hn::Not(hn::FirstN(df, size_t(count - i))),
-                                                                       lattice.RowInterior(px, py, pz)));
+    const bool from_cell_rows =
+        cell_rows_usable && hn::AllTrue(df, hn::Or(hn::Not(hn::FirstN(df, size_t(count - i))), lattice.RowInterior(px, py, pz)));
     VF value;
     if (from_cell_rows) {
       cell_rows = lattice.FetchCellRows(px, py, pz);
@@ -381,7 +380,9 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
     }
 
     // The TF, as TransferTable::lookup: a value that is not finite is transparent (entry 0).
-    const auto in_run = hn::FirstN(df, size_t(count - i));  // the lanes of this run
+    // The lanes of this run. Made again here rather than kept from the test above: keeping that
+    // mask alive across the fetches measured 5 % slower (brain composite, both binaries at once).
+    const auto in_run = hn::FirstN(df, size_t(count - i));
     auto finite = floats ? hn::IsFinite(value) : all_lanes;
     auto x = hn::IfThenElseZero(finite, hn::Min(hn::Max(hn::Mul(hn::Sub(value, tf_lo), tf_scale), zero), tf_last));
     auto cell = hn::Min(hn::ConvertTo(di, x), tf_last_cell);
