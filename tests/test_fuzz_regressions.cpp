@@ -212,4 +212,28 @@ TEST(FuzzRegressions, JsonNumberBeyondDoubleRangeIsAnErrorNamingTheFile) {
   test::expectLoadError([&] { loadScene(scene_path, {}); }, scene_path, "number overflow");
 }
 
+// fuzz_scene (CI, crash scene-crash-ba147c6e...; again here as scene-crash-ad69604f...): a
+// tf.preset name of ~300 characters made std::filesystem::exists throw filesystem_error ("File
+// name too long"), which is not a voxray::Error and ended the program. A preset name is now
+// looked up among the names the preset folders list; a path-like name is refused the same way.
+TEST(FuzzRegressions, PresetNameThatIsNoFileNameIsRefusedWithTheKnownNames) {
+  for (const std::string& name : {std::string(300, '#') + "ct-8bit-bands", std::string("../presets/ct-8bit-bands"),
+                                  std::string("/etc/passwd")}) {
+    TransferFunctionDesc tf;
+    tf.type = TfType::preset;
+    tf.preset = name;
+    try {
+      resolveTransferFunction(tf);
+      ADD_FAILURE() << "preset '" << name << "' was accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("no preset named"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("ct-8bit-bands"), std::string::npos) << "the known names are listed";
+    }
+  }
+  TransferFunctionDesc tf;
+  tf.type = TfType::preset;
+  tf.preset = "ct-8bit-bands";
+  EXPECT_NO_THROW(resolveTransferFunction(tf));
+}
+
 }  // namespace voxray

@@ -77,11 +77,19 @@ std::vector<std::string> presetNames() {
 
 namespace {
 
+// A preset is a name, not a path: only a name that a preset folder lists is looked up, so a
+// name with '/' or '..' in it, or longer than a file name may be (which made
+// std::filesystem::exists throw), is refused with the list of names and never reaches the
+// file system.
 std::filesystem::path findPreset(const std::string& name) {
-  for (const auto& dir : presetDirs())
-    if (std::filesystem::exists(dir / (name + ".json"))) return dir / (name + ".json");
+  const std::vector<std::string> names = presetNames();
+  if (std::binary_search(names.begin(), names.end(), name))
+    for (const auto& dir : presetDirs()) {
+      std::error_code ec;
+      if (std::filesystem::exists(dir / (name + ".json"), ec)) return dir / (name + ".json");
+    }
   std::string known;
-  for (const auto& n : presetNames()) known += (known.empty() ? "" : ", ") + n;
+  for (const auto& n : names) known += (known.empty() ? "" : ", ") + n;
   throw Error("scene key 'tf.preset': no preset named '" + name + "' (known: " + known + ")");
 }
 
