@@ -101,7 +101,7 @@ int runInfo(const std::string& input, bool as_json) {
   // DICOM input: its series, the loaded one marked (the first, the largest, unless
   // volume.series picks another).
   std::vector<DicomSeriesInfo> series;
-  if (!desc.raw && isDicom(path) && !std::filesystem::exists(path / "index.json")) series = listDicomSeries(path);
+  if (readsAsDicom(desc)) series = listDicomSeries(path);
   if (!series.empty()) {
     info["series"] = json::array();
     for (std::size_t i = 0; i < series.size(); ++i) {

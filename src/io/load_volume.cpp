@@ -22,6 +22,12 @@ Volume loadVolume(const std::filesystem::path& path, const std::optional<RawLayo
   return loadVolume(VolumeDesc{path, raw, {}});
 }
 
+bool readsAsDicom(const VolumeDesc& desc) {
+  std::error_code ec;
+  const bool vtkjs = std::filesystem::is_directory(desc.path, ec) && std::filesystem::exists(desc.path / "index.json", ec);
+  return !desc.raw && !vtkjs && isDicom(desc.path);
+}
+
 Volume loadVolume(const VolumeDesc& desc) {
   const std::filesystem::path& path = desc.path;
   const std::optional<RawLayout>& raw = desc.raw;
@@ -29,8 +35,7 @@ Volume loadVolume(const VolumeDesc& desc) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw fileError(file, "no such file");
 
-  const bool directory = std::filesystem::is_directory(path, ec);
-  const bool dicom = !raw && !(directory && std::filesystem::exists(path / "index.json", ec)) && isDicom(path);
+  const bool dicom = readsAsDicom(desc);
   if (!desc.series.empty() && !dicom)
     throw fileError(file, "is not DICOM input, so volume.series ('" + desc.series + "') has nothing to pick");
 
@@ -43,7 +48,7 @@ Volume loadVolume(const VolumeDesc& desc) {
     volume = loadRaw(path, *raw);
   } else if (dicom) {
     volume = loadDicom(path, desc.series);
-  } else if (directory) {
+  } else if (std::filesystem::is_directory(path, ec)) {
     if (!std::filesystem::exists(path / "index.json", ec))
       throw fileError(file, "is a folder without index.json (not a vtk.js dataset) and without DICOM files; " +
                                 std::string(kSupported));

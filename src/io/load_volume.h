@@ -44,5 +44,8 @@ struct DicomSeriesInfo {
 std::vector<DicomSeriesInfo> listDicomSeries(const std::filesystem::path& path);
 // A *.dcm / *.dicom file or one with the DICM preamble, or a folder holding one.
 bool isDicom(const std::filesystem::path& path);
+// Whether loadVolume(desc) reads DICOM: no raw layout, not a vtk.js folder (index.json), and
+// isDicom.
+bool readsAsDicom(const VolumeDesc& desc);
 
 }  // namespace voxray
