@@ -340,17 +340,20 @@ class Marcher {
     });
   }
 
-  // MIP and MinIP take the bricks along a ray in the order of their extreme, the highest
-  // maximum first (for MinIP the lowest minimum), instead of front to back. The maximum of
-  // a set of samples does not depend on the order they are taken in, so the result is the
+  // MIP and MinIP take the brick along a ray with the most extreme range first, the highest
+  // maximum (for MinIP the lowest minimum), then the others front to back. The maximum of a
+  // set of samples does not depend on the order they are taken in, so the result is the
   // same; but once the brightest brick is taken the running maximum is close to the ray's
   // final one, and every brick whose maximum cannot pass it is left out without a sample.
-  // Front to back, the maximum grows slowly and most bricks before the brightest are
-  // sampled. The samples of the lattice are shared out between the bricks by the t where
-  // the DDA enters each; a sample that rounding gives to a neighbour lies within the
-  // brick's one-voxel apron, which its range covers. Calls run(k, end) for runs of at most
-  // kSimdRunMax samples until it returns false; returns the samples taken, or -1 (nothing
-  // taken) when the ray crosses more than kMaxBricksPerRay bricks.
+  // Front to back from the start, the maximum grows slowly and most bricks before the
+  // brightest are sampled. After the first brick, taking the rest in key order as well took
+  // fewer samples (23.4 M against 33.9 M, chest) but cost more time (one call and one scan of
+  // the list per brick); in ray order, consecutive bricks that can pass are one run. The
+  // samples of the lattice are shared out between the bricks by the t where the DDA enters
+  // each; a sample that rounding gives to a neighbour lies within the brick's one-voxel
+  // apron, which its range covers. Calls run(k, end) for runs of at most kSimdRunMax samples
+  // until it returns false; returns the samples taken, or -1 (nothing taken) when the ray
+  // crosses more than kMaxBricksPerRay bricks.
   static constexpr int kMaxBricksPerRay = 512;  // 6 KB on the stack: no allocation per ray
   template <typename Run>
   std::int64_t extremeBricksFirst(const IndexRay& ray, float j, int n, bool mip, const float& hi, const float& lo,
@@ -381,30 +384,35 @@ class Marcher {
     if (overflow || !close(std::numeric_limits<float>::infinity())) return -1;
     // The lattice samples in [t_begin, t_end): the first at or past each end.
     auto firstAtOrPast = [&](float t) { return int(std::clamp(latticeIndexAtOrPast(ray, t, j), 0.0f, float(n))); };
-    // Takes the brick with the largest key left, then keeps only the bricks that can still
-    // pass the running extreme (after the first, usually few) and finds the next.
+    // Takes the brick with the largest key first; then, in ray order, every stretch of
+    // consecutive bricks that can still pass the running extreme, each stretch in runs of
+    // up to kSimdRunMax samples (after the first brick, few bricks pass, and a stretch of
+    // them is one call instead of one per brick).
     std::int64_t taken = 0;
     auto bar = [&] { return mip ? hi : -lo; };  // the key a brick must pass to change the result
-    if (!(spans[best].key > bar())) return 0;
-    while (best >= 0) {
-      const Span span = spans[best];
-      spans[best] = spans[--count];
-      for (int k = firstAtOrPast(span.t_begin), last = firstAtOrPast(span.t_end); k < last;) {
+    auto take = [&](float t_begin, float t_end) {  // false once the ray can stop
+      for (int k = firstAtOrPast(t_begin), last = firstAtOrPast(t_end); k < last;) {
         int end = std::min(last, k + kSimdRunMax);
         bool go_on = run(k, end);
         taken += end - k;
-        if (!go_on) return taken;
+        if (!go_on) return false;
         k = end;
       }
+      return true;
+    };
+    if (!(spans[best].key > bar())) return 0;
+    if (!take(spans[best].t_begin, spans[best].t_end)) return taken;
+    spans[best].key = -std::numeric_limits<float>::infinity();
+    for (int i = 0; i < count;) {
       const float passing = bar();
-      int kept = 0;
-      best = -1;
-      for (int i = 0; i < count; ++i) {
-        if (!(spans[i].key > passing)) continue;
-        if (best < 0 || spans[i].key > spans[best].key) best = kept;
-        spans[kept++] = spans[i];
+      if (!(spans[i].key > passing)) {
+        ++i;
+        continue;
       }
-      count = kept;
+      int last = i;
+      while (last + 1 < count && spans[last + 1].key > passing) ++last;
+      if (!take(spans[i].t_begin, spans[last].t_end)) return taken;
+      i = last + 1;
     }
     return taken;
   }
