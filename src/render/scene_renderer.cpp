@@ -37,7 +37,12 @@ Image SceneRenderer::render(const Scene& scene_in, RenderStats* stats, std::vect
   resolveTransferFunction(scene.tf, warnings);
   TransferTable table = bakeTransferFunction(scene.tf, volume_.range);
   RenderParams params = makeRenderParams(scene, volume_, warnings);
-  if (!gl_) return renderCpu(volume_, params, table, threads_, stats);
+  if (!gl_) {
+    // Once per volume: rebuilt at every render, it was ~0.11 s of every turntable frame of
+    // the 0.5 mm brain (iso: 245 -> 130 ms a frame, 2 threads).
+    if (!grid_) grid_ = buildBrickGrid(volume_);
+    return renderCpu(volume_, params, table, threads_, stats, &*grid_);
+  }
   gl_->renderer.setTransferFunction(table, params);
   GlStats gl_stats;
   Image image = gl_->renderer.render(params, &gl_stats);

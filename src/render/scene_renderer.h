@@ -4,9 +4,11 @@
 // image from the same scene. It sits above cpu, gl and io (it resolves preset and LUT
 // files of the scene's transfer function) and below the front ends.
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "core/empty_space.h"
 #include "core/image.h"
 #include "core/scene.h"
 #include "core/volume.h"
@@ -22,7 +24,8 @@ const char* rendererKindName(RendererKind kind);
 class SceneRenderer {
  public:
   // `volume` must outlive the renderer. For gl a headless EGL context is made once, here,
-  // and the volume uploaded once; successive renders (a turntable) reuse both.
+  // and the volume uploaded once; successive renders (a turntable) reuse both. For cpu the
+  // min/max brick grid of empty-space skipping is built at the first render and kept.
   SceneRenderer(const Volume& volume, RendererKind kind, int threads = 0);
   ~SceneRenderer();
   SceneRenderer(const SceneRenderer&) = delete;
@@ -38,6 +41,7 @@ class SceneRenderer {
   const Volume& volume_;
   RendererKind kind_;
   int threads_;
+  std::optional<BrickGrid> grid_;  // cpu: the volume's, built once
   std::unique_ptr<Gl> gl_;
 };
 
