@@ -120,7 +120,7 @@ file(GLOB VOXRAY_TEST_SOURCES CONFIGURE_DEPENDS tests/*.cpp)
 add_executable(voxray_tests ${VOXRAY_TEST_SOURCES})
 # The tests write DICOM (re-encoded, multi-frame, edited) with GDCM and TIFFs with libtiff,
 # and read 16-bit PNG and EXR back with libpng / OpenEXR.
-target_link_libraries(voxray_tests PRIVATE voxray_session voxray_io voxray_cpu voxray_gl GTest::gtest_main TBB::tbb
+target_link_libraries(voxray_tests PRIVATE voxray_render voxray_session voxray_io voxray_cpu voxray_gl GTest::gtest_main TBB::tbb
                       TIFF::TIFF PNG::PNG OpenEXR::OpenEXR gdcmMSFF)
 target_compile_definitions(voxray_tests PRIVATE
   VOXRAY_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
