@@ -690,10 +690,15 @@ void CpuRenderer::addFrame(const RenderParams& params, int frame, PixelRect rect
 
 Image renderCpu(const Volume& volume, const RenderParams& params, const TransferTable& tf, int threads,
                 RenderStats* stats, const BrickGrid* grid) {
+  CpuRenderer renderer(volume, grid);
+  return renderCpu(renderer, params, tf, threads, stats);
+}
+
+Image renderCpu(CpuRenderer& renderer, const RenderParams& params, const TransferTable& tf, int threads,
+                RenderStats* stats) {
   auto start = std::chrono::steady_clock::now();
   // Without jitter every frame is the same picture: render it once.
   const int frames = params.march.y != 0.0f ? std::max(1, params.image.z) : 1;
-  CpuRenderer renderer(volume, grid);
   renderer.setTransferFunction(tf, params);
   Image image(params.image.x, params.image.y);
   RenderStats frame_stats;

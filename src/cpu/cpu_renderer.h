@@ -59,6 +59,10 @@ class CpuRenderer {
 // params.mode.w asks for skipping).
 Image renderCpu(const Volume& volume, const RenderParams& params, const TransferTable& tf, int threads = 0,
                 RenderStats* stats = nullptr, const BrickGrid* grid = nullptr);
+// The same with a renderer that is kept from picture to picture (a turntable), so that its
+// brick grid is built once: sets its TF from `tf` and `params`, then renders.
+Image renderCpu(CpuRenderer& renderer, const RenderParams& params, const TransferTable& tf, int threads = 0,
+                RenderStats* stats = nullptr);
 
 // A ray in world space and the interval [t0, t1] where it is inside the volume box and
 // every clip half-space; empty when t0 >= t1.

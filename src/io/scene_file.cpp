@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdlib>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 #include "core/error.h"
@@ -63,42 +64,43 @@ std::vector<std::filesystem::path> presetDirs() {
   return dirs;
 }
 
-std::vector<std::string> presetNames() {
-  std::vector<std::string> names;
+namespace {
+
+// Each preset's name and file, in name order, from one pass over the preset folders: where
+// two folders hold a name, the first folder's (VOXRAY_PRESETS) file is the one.
+std::map<std::string, std::filesystem::path> presetFiles() {
+  std::map<std::string, std::filesystem::path> files;
   for (const auto& dir : presetDirs()) {
     std::error_code ec;
     for (const auto& entry : std::filesystem::directory_iterator(dir, ec))
-      if (entry.path().extension() == ".json") names.push_back(entry.path().stem().string());
+      if (entry.path().extension() == ".json") files.emplace(entry.path().stem().string(), entry.path());
   }
-  std::sort(names.begin(), names.end());
-  names.erase(std::unique(names.begin(), names.end()), names.end());
-  return names;
+  return files;
 }
-
-namespace {
 
 // A preset is a name, not a path: only a name that a preset folder lists is looked up, so a
 // name with '/' or '..' in it, or longer than a file name may be (which made
 // std::filesystem::exists throw), is refused with the list of names and never reaches the
 // file system.
 std::filesystem::path findPreset(const std::string& name) {
-  const std::vector<std::string> names = presetNames();
-  if (std::binary_search(names.begin(), names.end(), name))
-    for (const auto& dir : presetDirs()) {
-      std::error_code ec;
-      if (std::filesystem::exists(dir / (name + ".json"), ec)) return dir / (name + ".json");
-    }
+  const std::map<std::string, std::filesystem::path> files = presetFiles();
+  if (auto found = files.find(name); found != files.end()) return found->second;
   std::string known;
-  for (const auto& n : names) known += (known.empty() ? "" : ", ") + n;
+  for (const auto& [n, file] : files) known += (known.empty() ? "" : ", ") + n;
   throw Error("scene key 'tf.preset': no preset named '" + name + "' (known: " + known + ")");
 }
 
 }  // namespace
 
+std::vector<std::string> presetNames() {
+  std::vector<std::string> names;
+  for (const auto& [name, file] : presetFiles()) names.push_back(name);
+  return names;
+}
+
 std::vector<PresetInfo> listPresets(std::vector<std::string>* skipped) {
   std::vector<PresetInfo> out;
-  for (const auto& name : presetNames()) {
-    std::filesystem::path file = findPreset(name);
+  for (const auto& [name, file] : presetFiles()) {
     try {
       // The same test as tf.preset makes, so that every listed preset can be used.
       if (transferFunctionFormat(file) != TfFormat::voxray)

@@ -27,6 +27,8 @@ SceneRenderer::SceneRenderer(const Volume& volume, RendererKind kind, int thread
   if (kind_ == RendererKind::gl) {
     gl_ = std::make_unique<Gl>();
     gl_->renderer.setVolume(volume_);
+  } else {
+    cpu_.emplace(volume_);
   }
 }
 
@@ -37,12 +39,9 @@ Image SceneRenderer::render(const Scene& scene_in, RenderStats* stats, std::vect
   resolveTransferFunction(scene.tf, warnings);
   TransferTable table = bakeTransferFunction(scene.tf, volume_.range);
   RenderParams params = makeRenderParams(scene, volume_, warnings);
-  if (!gl_) {
-    // Once per volume: rebuilt at every render, it was ~0.11 s of every turntable frame of
-    // the 0.5 mm brain (iso: 245 -> 130 ms a frame, 2 threads).
-    if (!grid_) grid_ = buildBrickGrid(volume_);
-    return renderCpu(volume_, params, table, threads_, stats, &*grid_);
-  }
+  // The kept CpuRenderer: a new one per render rebuilt the brick grid, ~0.11 s of every
+  // turntable frame of the 0.5 mm brain (iso: 245 -> 130 ms a frame, 2 threads).
+  if (cpu_) return renderCpu(*cpu_, params, table, threads_, stats);
   gl_->renderer.setTransferFunction(table, params);
   GlStats gl_stats;
   Image image = gl_->renderer.render(params, &gl_stats);

@@ -8,7 +8,6 @@
 #include <string>
 #include <vector>
 
-#include "core/empty_space.h"
 #include "core/image.h"
 #include "core/scene.h"
 #include "core/volume.h"
@@ -24,8 +23,8 @@ const char* rendererKindName(RendererKind kind);
 class SceneRenderer {
  public:
   // `volume` must outlive the renderer. For gl a headless EGL context is made once, here,
-  // and the volume uploaded once; successive renders (a turntable) reuse both. For cpu the
-  // min/max brick grid of empty-space skipping is built at the first render and kept.
+  // and the volume uploaded once; successive renders (a turntable) reuse both. For cpu one
+  // CpuRenderer serves every render, so its brick grid is built once.
   SceneRenderer(const Volume& volume, RendererKind kind, int threads = 0);
   ~SceneRenderer();
   SceneRenderer(const SceneRenderer&) = delete;
@@ -41,7 +40,7 @@ class SceneRenderer {
   const Volume& volume_;
   RendererKind kind_;
   int threads_;
-  std::optional<BrickGrid> grid_;  // cpu: the volume's, built once
+  std::optional<CpuRenderer> cpu_;
   std::unique_ptr<Gl> gl_;
 };
 
