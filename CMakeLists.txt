@@ -76,11 +76,12 @@ pkg_check_modules(HWY REQUIRED IMPORTED_TARGET libhwy)
 add_library(voxray_cpu STATIC src/cpu/cpu_renderer.cpp src/cpu/simd_sampler.cpp)
 target_link_libraries(voxray_cpu PUBLIC voxray_core PRIVATE TBB::tbb PkgConfig::HWY)
 if(VOXRAY_SANITIZE)
-  # A sanitizer build compiles and tests the SIMD kernels for AVX-512, AVX2 and the scalar
-  # fallback only: SSE4 and SSSE3 took two fifths of simd_sampler.cpp's compile and of
-  # Simd.CompositeKernelMatchesTheScalarMarcher under ASan (every target runs there), and
-  # their code is the same Highway source. The Release build (scripts/test) still has all five.
-  target_compile_definitions(voxray_cpu PRIVATE "HWY_DISABLED_TARGETS=(HWY_SSE4|HWY_SSSE3)")
+  # A sanitizer build compiles and tests the SIMD kernels for AVX-512 and the scalar fallback
+  # only (on a processor without AVX-512, the fallback alone): each target is the same Highway
+  # source, and each one added a fifth of simd_sampler.cpp's compile and of
+  # Simd.CompositeKernelMatchesTheScalarMarcher under ASan (every target runs there), which is
+  # CI's longest part. The Release build (scripts/test) still builds and tests all five.
+  target_compile_definitions(voxray_cpu PRIVATE "HWY_DISABLED_TARGETS=(HWY_AVX2|HWY_SSE4|HWY_SSSE3)")
 endif()
 
 # gl: the OpenGL 4.5 ray marcher and a headless EGL context (no ImGui, no windows).

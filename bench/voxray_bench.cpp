@@ -81,7 +81,10 @@ int main(int argc, char** argv) {
       gl->setVolume(volume);
       gl->setTransferFunction(table, params);
     }
-    BrickGrid grid = buildBrickGrid(volume);  // once per volume, as the viewer does
+    // One CPU renderer for the run, as the viewer keeps one: what it builds once per volume
+    // (the brick grid, the y-pair copy) is built in the warm-up frame; every frame still
+    // sets the TF, with its occupancy map.
+    CpuRenderer cpu(volume);
     std::vector<double> ms;
     std::uint64_t samples = 0;
     int used_threads = 1;
@@ -94,7 +97,7 @@ int main(int argc, char** argv) {
         samples = stats.samples;
       } else {
         RenderStats stats;
-        last = renderCpu(volume, params, table, threads, &stats, &grid);
+        last = renderCpu(cpu, params, table, threads, &stats);
         samples = stats.samples;
         used_threads = stats.threads;
       }

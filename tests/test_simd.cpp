@@ -222,3 +222,75 @@ TEST(Simd, CompositeKernelMatchesTheScalarMarcher) {
     compositeKernelMatchesTheScalarMarcher<float, double>(7.5);
   });
 }
+
+namespace {
+
+// The y-pair copy of an 8-bit volume must give every kernel exactly the numbers the volume
+// gives: the same voxels, lerped in the same order.
+void yPairsMatchTheVolume(std::array<std::int64_t, 3> dims) {
+  std::mt19937 rng(5);
+  Volume v = randomVolume<std::uint8_t>(dims, rng);
+  const std::vector<std::uint8_t> pairs = yPairs(v);
+  ASSERT_EQ(pairs.size(), 2 * v.data.size() + 4);
+  const SimdVolume plain = makeSimdVolume(v), paired = makeSimdVolume(v, &pairs);
+  ASSERT_EQ(plain.y_pairs, nullptr);
+  ASSERT_EQ(paired.y_pairs, pairs.data());
+  // A TF that shows every value, shaded from a third of the range up, with a headlight.
+  std::vector<float> table(4 * 256);
+  for (int e = 0; e < 256; ++e) {
+    const float x = float(e) / 255.0f;
+    table[4 * e + 0] = x, table[4 * e + 1] = 1.0f - x, table[4 * e + 2] = 0.5f, table[4 * e + 3] = 0.02f + 0.1f * x;
+  }
+  SimdComposite terms;
+  terms.tf_rgba = table.data();
+  terms.tf_size = 256;
+  terms.tf_visible_first_cell = 0, terms.tf_visible_last_cell = 254;
+  terms.shading = true;
+  terms.threshold = 80.0f;
+  terms.gradient_h = 1.0f;
+  for (int c = 0; c < 3; ++c) terms.gradient_to_world[4 * c] = 1.0f;
+  terms.light_color[0] = terms.light_color[1] = terms.light_color[2] = 1.0f;
+  terms.ambient = 0.2f, terms.diffuse = 0.7f, terms.specular = 0.3f, terms.shininess = 20.0f;
+  std::uniform_real_distribution<float> pos(-1.0f, float(std::max({dims[0], dims[1], dims[2]})) + 1.0f);
+  std::uniform_real_distribution<float> dir(-1.0f, 1.0f);
+  const float inf = std::numeric_limits<float>::infinity();
+  for (int ray = 0; ray < 300; ++ray) {
+    float o[3] = {pos(rng), pos(rng), pos(rng)}, d[3] = {dir(rng), dir(rng), dir(rng)};
+    const float t0 = 0.1f, j = 0.61f, step = 0.35f;
+    const int first = ray % 7, count = 1 + ray % kSimdRunMax;
+    float a[kSimdRunMax], b[kSimdRunMax];
+    sampleRun(plain, o, d, t0, j, step, first, count, a);
+    sampleRun(paired, o, d, t0, j, step, first, count, b);
+    for (int i = 0; i < count; ++i) ASSERT_EQ(a[i], b[i]) << "ray " << ray << " sample " << i;
+    float lo[2] = {inf, inf}, hi[2] = {-inf, -inf};
+    double sum[2] = {0.0, 0.0};
+    reduceRun(plain, o, d, t0, j, step, first, count, -inf, inf, &lo[0], &hi[0], &sum[0]);
+    reduceRun(paired, o, d, t0, j, step, first, count, -inf, inf, &lo[1], &hi[1], &sum[1]);
+    ASSERT_EQ(lo[0], lo[1]);
+    ASSERT_EQ(hi[0], hi[1]);
+    ASSERT_EQ(sum[0], sum[1]);
+    for (int c = 0; c < 3; ++c) terms.world_direction[c] = d[c];
+    float color[2][3] = {{0, 0, 0}, {0, 0, 0}}, transmittance[2] = {1.0f, 1.0f};
+    const int used0 = compositeRun(plain, terms, o, d, t0, j, step, first, count, 0.05f, color[0], &transmittance[0]);
+    const int used1 = compositeRun(paired, terms, o, d, t0, j, step, first, count, 0.05f, color[1], &transmittance[1]);
+    ASSERT_EQ(used0, used1) << "ray " << ray;
+    ASSERT_EQ(transmittance[0], transmittance[1]) << "ray " << ray;
+    for (int c = 0; c < 3; ++c) ASSERT_EQ(color[0][c], color[1][c]) << "ray " << ray << " channel " << c;
+  }
+}
+
+}  // namespace
+
+TEST(Simd, YPairCopyGivesTheSameNumbersAsTheVolume) {
+  forEachSimdTarget([](const char* target) {
+    SCOPED_TRACE(target);
+    yPairsMatchTheVolume({13, 9, 7});
+    yPairsMatchTheVolume({24, 20, 18});  // room for the 12-row gradient inside
+    yPairsMatchTheVolume({5, 1, 3});     // one voxel along y: a voxel's pair is itself
+    yPairsMatchTheVolume({2, 4, 1});
+  });
+  // No copy where the sampler reads the volume itself: other types, one voxel along x.
+  std::mt19937 rng(2);
+  EXPECT_TRUE(yPairs(randomVolume<std::uint16_t>({8, 8, 8}, rng)).empty());
+  EXPECT_TRUE(yPairs(randomVolume<std::uint8_t>({1, 8, 8}, rng)).empty());
+}

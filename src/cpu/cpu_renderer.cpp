@@ -127,7 +127,8 @@ template <typename T>
 class Marcher {
  public:
   Marcher(const Volume& volume, const RenderParams& p, const TransferTable& tf, const TransferTable& tf_step,
-          glm::ivec2 visible_cells, const BrickGrid& grid, const std::vector<std::uint8_t>& occupied)
+          glm::ivec2 visible_cells, const BrickGrid& grid, const std::vector<std::uint8_t>& occupied,
+          const std::vector<std::uint8_t>& y_pairs)
       : sampler_(volume), p_(p), tf_(tf), tf_step_(tf_step), noise_(blueNoise()), grid_(grid), occupied_(occupied) {
     skipping_ = p.mode.w != 0 && !occupied.empty();
     step_ = p.dims.w;
@@ -138,7 +139,7 @@ class Marcher {
     gradient_to_world_ = glm::mat3(p.gradientToWorld);
     simd_ = simdSupports(volume) && !nearest_;  // the vectorised sampler is trilinear only
     if (simd_) {
-      simd_volume_ = makeSimdVolume(volume);
+      simd_volume_ = makeSimdVolume(volume, &y_pairs);
       simd_terms_.tf_rgba = &tf_step.rgba[0].x;
       simd_terms_.tf_size = int(tf_step.rgba.size());
       simd_terms_.tf_lo = tf_step.lo;
@@ -650,6 +651,9 @@ void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParam
   tf_ = tf;
   tf_step_ = opacityCorrected(tf, params.dims.w, params.tfRange.w);
   visible_cells_ = visibleCells(tf_step_);
+  // The y-pair copy serves the vectorised trilinear sampler, which nearest-neighbour
+  // interpolation does not use; once built it stays with the volume.
+  if (y_pairs_.empty() && params.mode.y != kInterpNearest) y_pairs_ = yPairs(volume_);
   occupied_.clear();
   if (params.mode.w != 0) {
     if (grid_.range.empty()) grid_ = buildBrickGrid(volume_);
@@ -669,7 +673,7 @@ void CpuRenderer::addFrame(const RenderParams& params, int frame, PixelRect rect
     tbb::task_arena arena(thread_count);
     visitScalarType(volume_.type, [&](auto tag) {
       using T = decltype(tag);
-      Marcher<T> marcher(volume_, params, tf_, tf_step_, visible_cells_, grid_, occupied_);
+      Marcher<T> marcher(volume_, params, tf_, tf_step_, visible_cells_, grid_, occupied_, y_pairs_);
       parallelFor(arena, tbb::blocked_range2d<int>(rect.y0, rect.y1, kTileSize, rect.x0, rect.x1, kTileSize),
                   [&](const tbb::blocked_range2d<int>& tile) {
                     FlushDenormalsScope flush_denormals;

@@ -51,6 +51,7 @@ class CpuRenderer {
   TransferTable tf_, tf_step_;
   glm::ivec2 visible_cells_{0, -1};  // table cells of tf_step_ that can be visible (composite kernel)
   std::vector<std::uint8_t> occupied_;
+  std::vector<std::uint8_t> y_pairs_;  // of an 8-bit volume (yPairs), for the vectorised sampler
 };
 
 // One whole picture: the mean of params' progressive frames (one frame without jitter).

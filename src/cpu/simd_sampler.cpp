@@ -34,6 +34,8 @@ struct Lattice {
   static constexpr int size = kType == ScalarType::u8 ? 1 : (kType == ScalarType::f32 ? 4 : 2);  // bytes per voxel
   bool pairs;     // dx = 1: both voxels of an x pair come from one 32-bit word (8/16-bit)
   bool rows;      // every axis has >= 4 voxels: the 12-row gradient can be used
+  const int32_t* y_pair_base;  // 8-bit voxels: the y-pair copy (SimdVolume::y_pairs), or null
+  bool y_pairs;
   VF max_x, max_y, max_z;
   VI lo_x, lo_y, lo_z, bytes, ox, oy, oz, last_word;  // ox, oy, oz: byte offsets of the upper neighbours
 
@@ -42,6 +44,8 @@ struct Lattice {
         base(reinterpret_cast<const int32_t*>(volume.data)),
         pairs(volume.dx == 1 && size < 4),
         rows(volume.max[0] >= 3.0f && volume.max[1] >= 3.0f && volume.max[2] >= 3.0f),
+        y_pair_base(reinterpret_cast<const int32_t*>(volume.y_pairs)),
+        y_pairs(kType == ScalarType::u8 && volume.y_pairs != nullptr),
         max_x(hn::Set(df, volume.max[0])), max_y(hn::Set(df, volume.max[1])), max_z(hn::Set(df, volume.max[2])),
         lo_x(hn::Set(di, volume.lower_max[0])), lo_y(hn::Set(di, volume.lower_max[1])), lo_z(hn::Set(di, volume.lower_max[2])),
         bytes(hn::Set(di, size)),
@@ -97,6 +101,15 @@ struct Lattice {
       second = High16(hn::BitCast(di, word));
     }
   }
+  // 8-bit voxels with the y-pair copy: the word at voxel offset `offset`, which holds voxels
+  // (x, y), (x, y + 1), (x + 1, y), (x + 1, y + 1) of its plane in bytes 0-3, and one of them.
+  hn::Vec<DU> PairWord(VI offset) const { return hn::BitCast(du, hn::GatherOffset(di, y_pair_base, hn::ShiftLeft<1>(offset))); }
+  VF PairByte(hn::Vec<DU> word, int byte) const {
+    return ToFloat(hn::And(hn::ShiftRightSame(word, 8 * byte), hn::Set(du, 0xFFu)));
+  }
+  // The x pair (x, x + 1) of row y (y_row 0) or y + 1 (y_row 1) from a pair word, lerped at fx.
+  VF PairRow(hn::Vec<DU> word, int y_row, VF fx) const { return Lerp(PairByte(word, y_row), PairByte(word, 2 + y_row), fx); }
+
   // Voxels x-1 .. x+2 of a row, `offset` the byte offset of x-1 (the caller keeps x-1 and
   // x+2 inside the row).
   void FetchRow4(VI offset, VF a[4]) const {
@@ -128,6 +141,10 @@ struct Lattice {
     auto fx = hn::Sub(px, hn::ConvertTo(df, ix)), fy = hn::Sub(py, hn::ConvertTo(df, iy)),
          fz = hn::Sub(pz, hn::ConvertTo(df, iz));
     auto b = ByteOffset(ix, iy, iz);
+    if (y_pairs) {  // the cell's two faces, one word each
+      const auto face0 = PairWord(b), face1 = PairWord(hn::Add(b, oz));
+      return Lerp(Lerp(PairRow(face0, 0, fx), PairRow(face0, 1, fx), fy), Lerp(PairRow(face1, 0, fx), PairRow(face1, 1, fx), fy), fz);
+    }
     VF a, c;
     FetchPair(b, a, c);
     auto c00 = Lerp(a, c, fx);
@@ -164,6 +181,18 @@ struct Lattice {
     cell.b = ByteOffset(ix, iy, iz);
     const auto y1 = oy, z1 = oz;  // every axis has >= 4 voxels here
     VF a[4];
+    if (y_pairs) {  // per plane, x-1 .. x+2 of both rows in two words (at x-1 and x+1)
+      for (int z = 0; z < 2; ++z) {
+        auto plane = z ? hn::Add(cell.b, z1) : cell.b;
+        const auto left = PairWord(hn::Sub(plane, bytes)), right = PairWord(hn::Add(plane, bytes));
+        for (int y = 0; y < 2; ++y) {
+          a[0] = PairByte(left, y), a[1] = PairByte(left, 2 + y), a[2] = PairByte(right, y), a[3] = PairByte(right, 2 + y);
+          cell.r[y][z] = Lerp(a[1], a[2], cell.fx);
+          cell.gx[y][z] = Lerp(hn::Sub(a[2], a[0]), hn::Sub(a[3], a[1]), cell.fx);
+        }
+      }
+      return cell;
+    }
     for (int y = 0; y < 2; ++y)
       for (int z = 0; z < 2; ++z) {
         auto row = hn::Add(cell.b, hn::Add(y ? y1 : hn::Zero(di), z ? z1 : hn::Zero(di)));
@@ -187,15 +216,25 @@ struct Lattice {
     };
     const auto y2 = hn::Add(y1, y1), z2 = hn::Add(z1, z1);
     VF y_before[2], y_after[2], z_before[2], z_after[2];
-    for (int z = 0; z < 2; ++z) {
-      auto plane = z ? hn::Add(c.b, z1) : c.b;
-      y_before[z] = rowValue(hn::Sub(plane, y1));
-      y_after[z] = rowValue(hn::Add(plane, y2));
-    }
-    for (int y = 0; y < 2; ++y) {
-      auto line = y ? hn::Add(c.b, y1) : c.b;
-      z_before[y] = rowValue(hn::Sub(line, z1));
-      z_after[y] = rowValue(hn::Add(line, z2));
+    if (y_pairs) {  // rows y - 1 and y + 2 a word each; both rows of planes z - 1 and z + 2 in one
+      for (int z = 0; z < 2; ++z) {
+        auto plane = z ? hn::Add(c.b, z1) : c.b;
+        y_before[z] = PairRow(PairWord(hn::Sub(plane, y1)), 0, c.fx);
+        y_after[z] = PairRow(PairWord(hn::Add(plane, y2)), 0, c.fx);
+      }
+      const auto below = PairWord(hn::Sub(c.b, z1)), above = PairWord(hn::Add(c.b, z2));
+      for (int y = 0; y < 2; ++y) z_before[y] = PairRow(below, y, c.fx), z_after[y] = PairRow(above, y, c.fx);
+    } else {
+      for (int z = 0; z < 2; ++z) {
+        auto plane = z ? hn::Add(c.b, z1) : c.b;
+        y_before[z] = rowValue(hn::Sub(plane, y1));
+        y_after[z] = rowValue(hn::Add(plane, y2));
+      }
+      for (int y = 0; y < 2; ++y) {
+        auto line = y ? hn::Add(c.b, y1) : c.b;
+        z_before[y] = rowValue(hn::Sub(line, z1));
+        z_after[y] = rowValue(hn::Add(line, z2));
+      }
     }
     const auto fy = c.fy, fz = c.fz;
     dx = Lerp(Lerp(c.gx[0][0], c.gx[1][0], fy), Lerp(c.gx[0][1], c.gx[1][1], fy), fz);
@@ -340,6 +379,11 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
   const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
   const bool rows = s.gradient_h == 1.0f && lattice.rows;
   const bool cell_rows_usable = rows && s.shading && kType == ScalarType::u8;
+  // With the y-pair copy a value alone is two gathers against the rows' four, which only pay
+  // where the vector is visible and shaded: the rows are fetched first where the vector
+  // before was visible (both ways give the same numbers). Chest composite: 68 % of vectors
+  // are transparent, brain composite 26 %.
+  bool last_visible = false;
   constexpr bool floats = kType == ScalarType::f32;  // only float voxels can be NaN or Inf
   const auto all_lanes = hn::FirstN(df, size_t(lanes));
   const auto zero = hn::Zero(df), one = hn::Set(df, 1.0f);
@@ -355,6 +399,15 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
   const VF light[3] = {hn::Set(df, s.light_color[0]), hn::Set(df, s.light_color[1]), hn::Set(df, s.light_color[2])};
   const auto ambient = hn::Set(df, s.ambient), diffuse_k = hn::Set(df, s.diffuse), specular_k = hn::Set(df, s.specular);
   const auto h = hn::Set(df, s.gradient_h);
+  // 1 / |hv| of the half vector hv (not normalised: N·H takes the factor after the dot).
+  auto halfVectorInverseLength = [&](const VF* hv) HWY_ATTR {
+    return hn::Div(one, hn::Sqrt(hn::MulAdd(hv[0], hv[0], hn::MulAdd(hv[1], hv[1], hn::Mul(hv[2], hv[2])))));
+  };
+  // A headlight shines along the ray: L and H are the same for every sample of it, so they
+  // (and H's length, a square root and a division) are made once per call.
+  VF headlight_l[3], headlight_hv[3];
+  for (int r = 0; r < 3; ++r) headlight_l[r] = hn::Neg(wd[r]), headlight_hv[r] = hn::Sub(headlight_l[r], wd[r]);
+  const auto headlight_inv_h = halfVectorInverseLength(headlight_hv);
   float T = *transmittance;
   constexpr int kMaxLanes = HWY_MAX_BYTES / sizeof(float);
   int shift_count = 0;  // log2(lanes) steps of 1, 2, 4, ...
@@ -370,7 +423,7 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
     // voxel pair Trilinear reads).
     typename Lattice<decltype(df), kType>::CellRows cell_rows;
     const bool from_cell_rows =
-        cell_rows_usable && hn::AllTrue(df, hn::Or(hn::Not(hn::FirstN(df, size_t(count - i))), lattice.RowInterior(px, py, pz)));
+        cell_rows_usable && (last_visible || !lattice.y_pairs) && hn::AllTrue(df, hn::Or(hn::Not(hn::FirstN(df, size_t(count - i))), lattice.RowInterior(px, py, pz)));
     VF value;
     if (from_cell_rows) {
       cell_rows = lattice.FetchCellRows(px, py, pz);
@@ -390,6 +443,7 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
     // Cells whose two ends are transparent give alpha 0 exactly: when every lane falls in
     // one, the lookups are not made.
     auto may_show = hn::RebindMask(df, hn::And(hn::Gt(cell, before_visible), hn::Lt(cell, after_visible)));
+    last_visible = false;
     if (hn::AllFalse(df, hn::And(in_run, may_show))) continue;
     auto entry = hn::ShiftLeft<2>(cell);
     auto tf = [&](int ch) {
@@ -403,6 +457,7 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
     if (hn::AllFalse(df, visible)) {
       continue;  // transparent: nothing to blend, the transmittance stays
     }
+    last_visible = true;
     for (int ch = 0; ch < 3; ++ch) c[ch] = tf(ch);
 
     auto shaded = hn::And(visible, hn::Ge(value, threshold));
@@ -424,16 +479,17 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
       auto inverse = hn::IfThenElseZero(hn::Gt(len, zero), hn::Div(hn::Set(df, -1.0f), len));
       VF n[3] = {hn::Mul(g[0], inverse), hn::Mul(g[1], inverse), hn::Mul(g[2], inverse)};
       VF l[3], hv[3];
+      auto inv_h = headlight_inv_h;
       if (s.headlight) {
-        for (int r = 0; r < 3; ++r) l[r] = hn::Neg(wd[r]);
+        for (int r = 0; r < 3; ++r) l[r] = headlight_l[r], hv[r] = headlight_hv[r];
       } else {
         for (int r = 0; r < 3; ++r)
           l[r] = hn::Sub(hn::Set(df, s.light_position[r]), hn::MulAdd(t, wd[r], hn::Set(df, s.world_origin[r])));
         auto inv_l = hn::Div(one, hn::Sqrt(hn::MulAdd(l[0], l[0], hn::MulAdd(l[1], l[1], hn::Mul(l[2], l[2])))));
         for (int r = 0; r < 3; ++r) l[r] = hn::Mul(l[r], inv_l);
+        for (int r = 0; r < 3; ++r) hv[r] = hn::Sub(l[r], wd[r]);
+        inv_h = halfVectorInverseLength(hv);
       }
-      for (int r = 0; r < 3; ++r) hv[r] = hn::Sub(l[r], wd[r]);
-      auto inv_h = hn::Div(one, hn::Sqrt(hn::MulAdd(hv[0], hv[0], hn::MulAdd(hv[1], hv[1], hn::Mul(hv[2], hv[2])))));
       auto diffuse = hn::Max(hn::MulAdd(n[0], l[0], hn::MulAdd(n[1], l[1], hn::Mul(n[2], l[2]))), zero);
       auto lit = hn::MulAdd(diffuse_k, diffuse, ambient);
       auto specular = zero;
@@ -523,8 +579,25 @@ bool simdSupports(const Volume& volume) {
   return type_ok && volume.byteCount() < (std::size_t(1) << 31) && volume.byteCount() >= 4;
 }
 
-SimdVolume makeSimdVolume(const Volume& volume) {
+std::vector<std::uint8_t> yPairs(const Volume& volume) {
+  std::vector<std::uint8_t> pairs;
+  const std::size_t nx = volume.dims[0], ny = volume.dims[1], nz = volume.dims[2];
+  if (volume.type != ScalarType::u8 || nx < 2 || !simdSupports(volume)) return pairs;
+  pairs.resize(2 * volume.data.size() + 4, 0);
+  const std::uint8_t* v = reinterpret_cast<const std::uint8_t*>(volume.data.data());
+  for (std::size_t z = 0; z < nz; ++z)
+    for (std::size_t y = 0; y < ny; ++y) {
+      const std::uint8_t* row = v + (z * ny + y) * nx;
+      const std::uint8_t* next = y + 1 < ny ? row + nx : row;
+      std::uint8_t* out = pairs.data() + 2 * (z * ny + y) * nx;
+      for (std::size_t x = 0; x < nx; ++x) out[2 * x] = row[x], out[2 * x + 1] = next[x];
+    }
+  return pairs;
+}
+
+SimdVolume makeSimdVolume(const Volume& volume, const std::vector<std::uint8_t>* y_pairs) {
   SimdVolume v;
+  if (y_pairs && !y_pairs->empty() && volume.type == ScalarType::u8) v.y_pairs = y_pairs->data();
   v.data = reinterpret_cast<const std::uint8_t*>(volume.data.data());
   v.bytes = volume.data.size();
   v.type = volume.type;
