@@ -81,10 +81,11 @@ int main(int argc, char** argv) {
       gl->setVolume(volume);
       gl->setTransferFunction(table, params);
     }
-    // One CPU renderer for the run, as the viewer keeps one: what it builds once per volume
-    // (the brick grid, the y-pair copy) is built in the warm-up frame; every frame still
-    // sets the TF, with its occupancy map.
+    // One CPU renderer for the run, prepared as the viewer's: what it builds once per volume
+    // (the y-pair copy here, the brick grid in the warm-up frame) is not timed; every frame
+    // still sets the TF, with its occupancy map.
     CpuRenderer cpu(volume);
+    if (renderer == "cpu") cpu.prepareForManyFrames();
     std::vector<double> ms;
     std::uint64_t samples = 0;
     int used_threads = 1;

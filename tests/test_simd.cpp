@@ -230,7 +230,7 @@ namespace {
 void yPairsMatchTheVolume(std::array<std::int64_t, 3> dims) {
   std::mt19937 rng(5);
   Volume v = randomVolume<std::uint8_t>(dims, rng);
-  const std::vector<std::uint8_t> pairs = yPairs(v);
+  const YPairCopy pairs = yPairs(v);
   ASSERT_EQ(pairs.size(), 2 * v.data.size() + 4);
   const SimdVolume plain = makeSimdVolume(v), paired = makeSimdVolume(v, &pairs);
   ASSERT_EQ(plain.y_pairs, nullptr);
@@ -293,4 +293,29 @@ TEST(Simd, YPairCopyGivesTheSameNumbersAsTheVolume) {
   std::mt19937 rng(2);
   EXPECT_TRUE(yPairs(randomVolume<std::uint16_t>({8, 8, 8}, rng)).empty());
   EXPECT_TRUE(yPairs(randomVolume<std::uint8_t>({1, 8, 8}, rng)).empty());
+}
+
+// The renderer with its y-pair copy (kept for many frames) makes the picture the one-shot
+// renderer makes from the volume itself, in every mode that samples through the kernels.
+TEST(Simd, ARendererPreparedForManyFramesGivesTheSamePicture) {
+  Volume fast, unused;
+  ASSERT_NO_FATAL_FAILURE((kernelAndScalarPair<std::uint8_t, std::int32_t>({26, 22, 20}, 255.0, fast, unused)));
+  Scene s = smallView({60.0, -40.0, 35.0}, {12.0, 10.0, 9.0}, 0.4);
+  s.tf.range = glm::dvec2(fast.range[0], fast.range[1]);
+  s.tf.opacity_points = {{fast.range[0], 0.0}, {0.5 * (fast.range[0] + fast.range[1]), 0.0}, {fast.range[1], 0.5}};
+  s.shading.enabled = true;
+  for (RenderMode mode : {RenderMode::composite, RenderMode::mip, RenderMode::isosurface}) {
+    s.render.mode = mode;
+    s.render.iso_value = 0.6 * fast.range[1];
+    const RenderParams params = makeRenderParams(s, fast);
+    const TransferTable table = bakeTransferFunction(s.tf, fast.range);
+    const Image plain = renderCpu(fast, params, table);
+    CpuRenderer prepared(fast);
+    prepared.prepareForManyFrames();
+    const Image paired = renderCpu(prepared, params, table);
+    EXPECT_TRUE(plain.pixels == paired.pixels) << "mode " << int(mode);
+    int shown = 0;
+    for (const glm::vec4& p : plain.pixels) shown += p.a > 0.1f;
+    EXPECT_GT(shown, 200) << "mode " << int(mode) << " must show the volume";
+  }
 }

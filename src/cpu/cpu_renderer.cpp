@@ -128,7 +128,7 @@ class Marcher {
  public:
   Marcher(const Volume& volume, const RenderParams& p, const TransferTable& tf, const TransferTable& tf_step,
           glm::ivec2 visible_cells, const BrickGrid& grid, const std::vector<std::uint8_t>& occupied,
-          const std::vector<std::uint8_t>& y_pairs)
+          const YPairCopy& y_pairs)
       : sampler_(volume), p_(p), tf_(tf), tf_step_(tf_step), noise_(blueNoise()), grid_(grid), occupied_(occupied) {
     skipping_ = p.mode.w != 0 && !occupied.empty();
     step_ = p.dims.w;
@@ -651,14 +651,15 @@ void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParam
   tf_ = tf;
   tf_step_ = opacityCorrected(tf, params.dims.w, params.tfRange.w);
   visible_cells_ = visibleCells(tf_step_);
-  // The y-pair copy serves the vectorised trilinear sampler, which nearest-neighbour
-  // interpolation does not use; once built it stays with the volume.
-  if (y_pairs_.empty() && params.mode.y != kInterpNearest) y_pairs_ = yPairs(volume_);
   occupied_.clear();
   if (params.mode.w != 0) {
     if (grid_.range.empty()) grid_ = buildBrickGrid(volume_);
     occupied_ = occupancy(grid_, tf, params);
   }
+}
+
+void CpuRenderer::prepareForManyFrames() {
+  if (y_pairs_.empty()) y_pairs_ = yPairs(volume_);
 }
 
 void CpuRenderer::addFrame(const RenderParams& params, int frame, PixelRect rect, Image& sum, int threads,
@@ -704,6 +705,8 @@ Image renderCpu(CpuRenderer& renderer, const RenderParams& params, const Transfe
   // Without jitter every frame is the same picture: render it once.
   const int frames = params.march.y != 0.0f ? std::max(1, params.image.z) : 1;
   renderer.setTransferFunction(tf, params);
+  if (frames > 1 || renderer.pictures_ > 0) renderer.prepareForManyFrames();
+  ++renderer.pictures_;
   Image image(params.image.x, params.image.y);
   RenderStats frame_stats;
   std::uint64_t samples = 0;

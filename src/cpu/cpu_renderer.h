@@ -10,6 +10,7 @@
 #include "core/render_params.h"
 #include "core/transfer_function.h"
 #include "core/volume.h"
+#include "cpu/simd_sampler.h"
 
 namespace voxray {
 
@@ -44,6 +45,12 @@ class CpuRenderer {
   // every hardware thread. Needs setTransferFunction with the same step and mode.
   void addFrame(const RenderParams& params, int frame, PixelRect rect, Image& sum, int threads = 0,
                 RenderStats* stats = nullptr) const;
+  // Builds what pays only over several frames: the y-pair copy of an 8-bit volume (yPairs,
+  // twice the volume's memory; ~30-70 ms for the brain's 35 M voxels, where a 512² frame takes
+  // 100-250). The viewer and the benchmark call it once; renderCpu calls it for a picture of
+  // several progressive frames and from a kept renderer's second picture on. Until then the
+  // sampler reads the volume itself, with the same numbers.
+  void prepareForManyFrames();
 
  private:
   const Volume& volume_;
@@ -51,7 +58,9 @@ class CpuRenderer {
   TransferTable tf_, tf_step_;
   glm::ivec2 visible_cells_{0, -1};  // table cells of tf_step_ that can be visible (composite kernel)
   std::vector<std::uint8_t> occupied_;
-  std::vector<std::uint8_t> y_pairs_;  // of an 8-bit volume (yPairs), for the vectorised sampler
+  YPairCopy y_pairs_;  // of an 8-bit volume (prepareForManyFrames), for the vectorised sampler
+  int pictures_ = 0;   // pictures renderCpu has rendered with this renderer
+  friend Image renderCpu(CpuRenderer&, const RenderParams&, const TransferTable&, int, RenderStats*);
 };
 
 // One whole picture: the mean of params' progressive frames (one frame without jitter).

@@ -3,8 +3,12 @@
 #define HWY_TARGET_INCLUDE "cpu/simd_sampler.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 
+#include <algorithm>
 #include <optional>
 #include <type_traits>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <hwy/highway.h>
 #include <hwy/contrib/math/math-inl.h>
@@ -560,6 +564,17 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 
+// out[2x] = row[x], out[2x + 1] = next[x] for x < n: one row of the y-pair copy, a vector of
+// each row at a time (the scalar loop took ~40 ms for the 35 M voxels of the brain).
+void InterleaveRows(const uint8_t* HWY_RESTRICT row, const uint8_t* HWY_RESTRICT next, size_t n,
+                    uint8_t* HWY_RESTRICT out) {
+  const hn::ScalableTag<uint8_t> d;
+  const size_t lanes = hn::Lanes(d);
+  size_t x = 0;
+  for (; x + lanes <= n; x += lanes) hn::StoreInterleaved2(hn::LoadU(d, row + x), hn::LoadU(d, next + x), d, out + 2 * x);
+  for (; x < n; ++x) out[2 * x] = row[x], out[2 * x + 1] = next[x];
+}
+
 }  // namespace HWY_NAMESPACE
 }  // namespace voxray
 HWY_AFTER_NAMESPACE();
@@ -571,6 +586,7 @@ HWY_EXPORT(SampleRun);
 HWY_EXPORT(CompositeRun);
 HWY_EXPORT(ReduceRun);
 HWY_EXPORT(TargetName);
+HWY_EXPORT(InterleaveRows);
 
 bool simdSupports(const Volume& volume) {
   bool type_ok = volume.type == ScalarType::u8 || volume.type == ScalarType::u16 || volume.type == ScalarType::i16 ||
@@ -579,23 +595,27 @@ bool simdSupports(const Volume& volume) {
   return type_ok && volume.byteCount() < (std::size_t(1) << 31) && volume.byteCount() >= 4;
 }
 
-std::vector<std::uint8_t> yPairs(const Volume& volume) {
-  std::vector<std::uint8_t> pairs;
+YPairCopy yPairs(const Volume& volume) {
+  YPairCopy pairs;
   const std::size_t nx = volume.dims[0], ny = volume.dims[1], nz = volume.dims[2];
   if (volume.type != ScalarType::u8 || nx < 2 || !simdSupports(volume)) return pairs;
-  pairs.resize(2 * volume.data.size() + 4, 0);
+  pairs.byte_count = 2 * volume.data.size() + 4;
+  pairs.bytes.reset(new std::uint8_t[pairs.byte_count]);
+  std::fill_n(pairs.bytes.get() + pairs.byte_count - 4, 4, std::uint8_t(0));
   const std::uint8_t* v = reinterpret_cast<const std::uint8_t*>(volume.data.data());
-  for (std::size_t z = 0; z < nz; ++z)
-    for (std::size_t y = 0; y < ny; ++y) {
-      const std::uint8_t* row = v + (z * ny + y) * nx;
-      const std::uint8_t* next = y + 1 < ny ? row + nx : row;
-      std::uint8_t* out = pairs.data() + 2 * (z * ny + y) * nx;
-      for (std::size_t x = 0; x < nx; ++x) out[2 * x] = row[x], out[2 * x + 1] = next[x];
-    }
+  // By planes on every thread: most of the time is the kernel's first touch of each page
+  // (the brain's 70 MB took ~70 ms on one thread, zeroed first).
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nz), [&](const tbb::blocked_range<std::size_t>& planes) {
+    for (std::size_t z = planes.begin(); z < planes.end(); ++z)
+      for (std::size_t y = 0; y < ny; ++y) {
+        const std::uint8_t* row = v + (z * ny + y) * nx;
+        HWY_DYNAMIC_DISPATCH(InterleaveRows)(row, y + 1 < ny ? row + nx : row, nx, pairs.bytes.get() + 2 * (z * ny + y) * nx);
+      }
+  });
   return pairs;
 }
 
-SimdVolume makeSimdVolume(const Volume& volume, const std::vector<std::uint8_t>* y_pairs) {
+SimdVolume makeSimdVolume(const Volume& volume, const YPairCopy* y_pairs) {
   SimdVolume v;
   if (y_pairs && !y_pairs->empty() && volume.type == ScalarType::u8) v.y_pairs = y_pairs->data();
   v.data = reinterpret_cast<const std::uint8_t*>(volume.data.data());

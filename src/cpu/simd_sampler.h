@@ -5,7 +5,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
-#include <vector>
+#include <memory>
 
 #include "core/volume.h"
 
@@ -28,16 +28,23 @@ struct SimdVolume {
 // voxel (x, y, z) then voxel (x, min(y + 1, ny - 1), z), in the volume's order, and four bytes
 // of padding, so that the 32-bit word at voxel (x, y, z) holds (x, y), (x, y + 1), (x + 1, y)
 // and (x + 1, y + 1) of plane z. Trilinear samples then take two gathers where they took
-// four (the x pairs of rows y and y + 1, at z and z + 1): MIP a sixth faster. Empty for
-// other volumes, which sample from the volume itself.
-std::vector<std::uint8_t> yPairs(const Volume& volume);
+// four (the x pairs of rows y and y + 1, at z and z + 1). Empty for other volumes, which
+// sample from the volume itself. Built on every hardware thread.
+struct YPairCopy {
+  std::unique_ptr<std::uint8_t[]> bytes;  // not zeroed first: every byte is written once
+  std::size_t byte_count = 0;
+  std::size_t size() const { return byte_count; }
+  bool empty() const { return byte_count == 0; }
+  const std::uint8_t* data() const { return bytes.get(); }
+};
+YPairCopy yPairs(const Volume& volume);
 
 // Whether `volume` can use the vectorised path: uint8, uint16, int16 or float32 voxels,
 // and few enough voxels for 32-bit gather offsets.
 bool simdSupports(const Volume& volume);
 // `y_pairs`: yPairs(volume) when the caller keeps it (it must outlive the SimdVolume), else
 // null; an empty vector is the same as null.
-SimdVolume makeSimdVolume(const Volume& volume, const std::vector<std::uint8_t>* y_pairs = nullptr);
+SimdVolume makeSimdVolume(const Volume& volume, const YPairCopy* y_pairs = nullptr);
 
 // out[i] = trilinear value at origin + t_i * direction (index space), where
 // t_i = t0 + (float(first + i) + j) * step, for i in [0, count). count <= kSimdRunMax.

@@ -64,6 +64,7 @@ class CpuBackend final : public RenderBackend {
     // The renderer keeps a reference to the session's volume: rebuilt when that changes.
     if (!cpu_ || volume_revision_ != session.volumeRevision()) {
       cpu_.emplace(session.volume());
+      cpu_->prepareForManyFrames();
       volume_revision_ = session.volumeRevision();
     }
     cpu_->setTransferFunction(session.table(), params);
