@@ -146,7 +146,9 @@ int main(int argc, char** argv) {
                           {"samples_per_second", double(scalar.last.samples) / (scalar.median_ms * 1e-3)}};
 
     if (simdSupports(volume)) {
-      const SimdVolume simd_volume = makeSimdVolume(volume);
+      // With the y-pair copy of an 8-bit volume, as the renderer samples it (not timed).
+      const YPairCopy y_pairs = yPairs(volume);
+      const SimdVolume simd_volume = makeSimdVolume(volume, &y_pairs);
       Timing simd = timeFrames(warmup, frames, [&] {
         return marchAll(params, arena, [&](glm::vec3 origin, glm::vec3 direction, float t0, int n) {
           const float o[3] = {origin.x, origin.y, origin.z}, d[3] = {direction.x, direction.y, direction.z};

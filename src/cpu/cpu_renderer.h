@@ -46,8 +46,8 @@ class CpuRenderer {
   void addFrame(const RenderParams& params, int frame, PixelRect rect, Image& sum, int threads = 0,
                 RenderStats* stats = nullptr) const;
   // Builds what pays only over several frames: the y-pair copy of an 8-bit volume (yPairs,
-  // twice the volume's memory; ~30-70 ms for the brain's 35 M voxels, where a 512² frame takes
-  // 100-250). The viewer and the benchmark call it once; renderCpu calls it for a picture of
+  // twice the volume's memory; 18-25 ms on two cores for the brain's 35 M voxels, where a
+  // one-shot 512² frame takes 100-250 ms). The viewer and the benchmark call it once; renderCpu calls it for a picture of
   // several progressive frames and from a kept renderer's second picture on. Until then the
   // sampler reads the volume itself, with the same numbers.
   void prepareForManyFrames();

@@ -565,7 +565,7 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 
 // out[2x] = row[x], out[2x + 1] = next[x] for x < n: one row of the y-pair copy, a vector of
-// each row at a time (the scalar loop took ~40 ms for the 35 M voxels of the brain).
+// each row at a time.
 void InterleaveRows(const uint8_t* HWY_RESTRICT row, const uint8_t* HWY_RESTRICT next, size_t n,
                     uint8_t* HWY_RESTRICT out) {
   const hn::ScalableTag<uint8_t> d;
@@ -598,7 +598,9 @@ bool simdSupports(const Volume& volume) {
 YPairCopy yPairs(const Volume& volume) {
   YPairCopy pairs;
   const std::size_t nx = volume.dims[0], ny = volume.dims[1], nz = volume.dims[2];
-  if (volume.type != ScalarType::u8 || nx < 2 || !simdSupports(volume)) return pairs;
+  // The gathers take signed 32-bit byte offsets: twice the voxel count must fit (1 G voxels).
+  const bool offsets_fit = 2 * volume.data.size() + 4 < (std::size_t(1) << 31);
+  if (volume.type != ScalarType::u8 || nx < 2 || !simdSupports(volume) || !offsets_fit) return pairs;
   pairs.byte_count = 2 * volume.data.size() + 4;
   pairs.bytes.reset(new std::uint8_t[pairs.byte_count]);
   std::fill_n(pairs.bytes.get() + pairs.byte_count - 4, 4, std::uint8_t(0));
