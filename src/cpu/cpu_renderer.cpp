@@ -176,11 +176,22 @@ class Marcher {
         default: break;
       }
     }
+    return withBackground(acc);
+  }
+
+  // Adds the pixels [x0, x1) x [y0, y1) of frame `frame` to `sum`.
+  void addTile(int x0, int x1, int y0, int y1, int frame, Image& sum, std::uint64_t& samples) const {
+    if (p_.mode.x == kModeIsosurface && simd_) return addIsosurfaceTile(x0, x1, y0, y1, frame, sum, samples);
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) sum.at(x, y) += pixel(x, y, frame, samples);
+  }
+
+ private:
+  glm::vec4 withBackground(glm::vec4 acc) const {
     float rest = 1.0f - acc.a;
     return glm::vec4(glm::vec3(acc) + rest * glm::vec3(p_.background), acc.a + rest * p_.background.a);
   }
 
- private:
   [[gnu::always_inline]] float value(glm::vec3 p) const { return sampler_.sample(p, nearest_); }
 
   // Empty-space skipping is decided once per brick a ray enters (core/empty_space.h):
@@ -567,18 +578,102 @@ class Marcher {
   }
 
   glm::vec4 isosurface(const IndexRay& ray, float j, std::uint64_t& samples) const {
+    float t_below, t_above;
+    if (!isosurfaceSearch(ray, j, samples, t_below, t_above)) return glm::vec4(0.0f);
+    const float t_hit = t_below == t_above ? t_below : bisect(ray, t_below, t_above, p_.march.w);
+    return isosurfaceColor(ray, t_hit, nullptr);
+  }
+  // The surface's colour at t_hit: the TF at the iso value, shaded there. `differences`: the
+  // gradient's central differences when they are already taken (else taken here).
+  glm::vec4 isosurfaceColor(const IndexRay& ray, float t_hit, const glm::vec3* differences) const {
+    glm::vec3 rgb(tf_.lookup(p_.march.w));
+    if (shading_)
+      rgb = differences ? shadeWithDifferences(rgb, *differences, t_hit, ray)
+                        : shade(rgb, ray.origin + t_hit * ray.direction, t_hit, ray);
+    return glm::vec4(rgb, 1.0f);
+  }
+
+  // With the vectorised kernels: each ray of the tile is searched on its own (runs along it),
+  // then the crossings are refined and their gradients taken side by side, a ray a lane, in
+  // batches. One ray at a time, the ten bisection steps and six gradient samples were scalar
+  // trilinear samples, as many per hit as the search took vectorised. The same samples and
+  // comparisons, so the same hits (up to the kernels' rounding, as everywhere they are used).
+  void addIsosurfaceTile(int x0, int x1, int y0, int y1, int frame, Image& sum, std::uint64_t& samples) const {
+    constexpr int kBatch = 64;  // a multiple of kSimdBatchMultiple; ~10 KB on the stack
+    struct Hit {
+      int x, y;
+      IndexRay ray;
+    };
+    Hit hits[kBatch];
+    alignas(64) float ox[kBatch], oy[kBatch], oz[kBatch], dx[kBatch], dy[kBatch], dz[kBatch];
+    alignas(64) float t_below[kBatch], t_above[kBatch], t_hit[kBatch];
+    alignas(64) float gx[6 * kBatch], gy[6 * kBatch], gz[6 * kBatch], g[6 * kBatch];
+    int count = 0;
+    const float h = h_;
+    auto finish = [&] {
+      if (count == 0) return;
+      // Padding up to whole vectors: copies of the first hit.
+      const int padded = (count + kSimdBatchMultiple - 1) / kSimdBatchMultiple * kSimdBatchMultiple;
+      for (int i = count; i < padded; ++i)
+        ox[i] = ox[0], oy[i] = oy[0], oz[i] = oz[0], dx[i] = dx[0], dy[i] = dy[0], dz[i] = dz[0],
+        t_below[i] = t_below[0], t_above[i] = t_above[0];
+      // A ray that starts inside has t_below = t_above = t0, which bisection keeps.
+      bisectCrossings(simd_volume_, {ox, oy, oz, dx, dy, dz}, padded, t_below, t_above, p_.march.w, kBisectionSteps, t_hit);
+      if (shading_) {
+        for (int i = 0; i < padded; ++i) {
+          const glm::vec3 p = i < count ? hits[i].ray.origin + t_hit[i] * hits[i].ray.direction : glm::vec3(0.0f);
+          float* out[3] = {gx + 6 * i, gy + 6 * i, gz + 6 * i};
+          for (int a = 0; a < 3; ++a)  // p + h e_a, then p - h e_a, as shade() takes them
+            for (int c = 0; c < 3; ++c) {
+              out[c][2 * a] = c == a ? p[c] + h : p[c];
+              out[c][2 * a + 1] = c == a ? p[c] - h : p[c];
+            }
+        }
+        samplePoints(simd_volume_, gx, gy, gz, 6 * padded, g);
+      }
+      for (int i = 0; i < count; ++i) {
+        const float* v = g + 6 * i;
+        const glm::vec3 differences = shading_ ? glm::vec3(v[0] - v[1], v[2] - v[3], v[4] - v[5]) : glm::vec3(0.0f);
+        sum.at(hits[i].x, hits[i].y) += withBackground(isosurfaceColor(hits[i].ray, t_hit[i], &differences));
+      }
+      count = 0;
+    };
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) {
+        const IndexRay ray = makeIndexRay(p_, x, y);
+        if (ray.t0 < ray.t1) {
+          const float j = p_.march.y != 0.0f ? jitterOffset(noise_, x, y, frame) : 0.5f;
+          if (isosurfaceSearch(ray, j, samples, t_below[count], t_above[count])) {
+            hits[count] = {x, y, ray};
+            ox[count] = ray.origin.x, oy[count] = ray.origin.y, oz[count] = ray.origin.z;
+            dx[count] = ray.direction.x, dy[count] = ray.direction.y, dz[count] = ray.direction.z;
+            if (++count == kBatch) finish();
+            continue;
+          }
+        }
+        sum.at(x, y) += withBackground(glm::vec4(0.0f));
+      }
+    finish();
+  }
+
+  // The search along the ray: false where it misses the surface; else the bracket
+  // (t_below, t_above] of the first crossing, or t_below = t_above = t0 where the ray starts
+  // inside.
+  bool isosurfaceSearch(const IndexRay& ray, float j, std::uint64_t& samples, float& t_below, float& t_above) const {
     const float iso = p_.march.w;
     float t_prev = ray.t0;
     float v_prev = value(ray.origin + t_prev * ray.direction);
     int n = sampleCount(ray, j);
-    float t_hit = -1.0f;
+    bool found = false;
     if (v_prev >= iso && std::isfinite(v_prev)) {
-      t_hit = ray.t0;  // the ray enters inside the surface (e.g. on a clip plane)
+      t_below = t_above = ray.t0;  // the ray enters inside the surface (e.g. on a clip plane)
+      return true;
     } else {
       // The previous lattice sample (taken or skipped: both lie below iso) brackets the hit.
       auto hit = [&](int k, float t) {
         if (k > 0) t_prev = ray.t0 + (float(k - 1) + j) * step_;
-        t_hit = bisect(ray, t_prev, t, iso);
+        t_below = t_prev, t_above = t;
+        found = true;
       };
       if (simd_) {  // runs through the occupied bricks, up to kSimdRunMax samples a call
         const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
@@ -603,10 +698,7 @@ class Marcher {
         });
       }
     }
-    if (t_hit < 0.0f) return glm::vec4(0.0f);
-    glm::vec3 rgb(tf_.lookup(iso));
-    if (shading_) rgb = shade(rgb, ray.origin + t_hit * ray.direction, t_hit, ray);
-    return glm::vec4(rgb, 1.0f);
+    return found;
   }
 
   // Refines a crossing of `iso` known to lie in (t_below, t_above].
@@ -679,9 +771,8 @@ void CpuRenderer::addFrame(const RenderParams& params, int frame, PixelRect rect
                   [&](const tbb::blocked_range2d<int>& tile) {
                     FlushDenormalsScope flush_denormals;
                     std::uint64_t samples = 0;
-                    for (int y = tile.rows().begin(); y < tile.rows().end(); ++y)
-                      for (int x = tile.cols().begin(); x < tile.cols().end(); ++x)
-                        sum.at(x, y) += marcher.pixel(x, y, frame, samples);
+                    marcher.addTile(tile.cols().begin(), tile.cols().end(), tile.rows().begin(), tile.rows().end(),
+                                    frame, sum, samples);
                     total_samples += samples;
                   });
     });

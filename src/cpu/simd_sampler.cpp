@@ -299,6 +299,40 @@ void SampleRunOf(const SimdVolume& v, const float* origin, const float* directio
 }
 
 template <ScalarType kType>
+void BisectCrossingsOf(const SimdVolume& v, const RayBatch& rays, int count, const float* HWY_RESTRICT t_below,
+                       const float* HWY_RESTRICT t_above, float iso, int steps, float* HWY_RESTRICT t_hit) {
+  const hn::ScalableTag<float> df;
+  const int lanes = int(hn::Lanes(df));
+  const Lattice<decltype(df), kType> lattice(v);
+  const auto half = hn::Set(df, 0.5f), level = hn::Set(df, iso);
+  for (int i = 0; i < count; i += lanes) {
+    const auto ox = hn::LoadU(df, rays.origin_x + i), oy = hn::LoadU(df, rays.origin_y + i), oz = hn::LoadU(df, rays.origin_z + i);
+    const auto dx = hn::LoadU(df, rays.direction_x + i), dy = hn::LoadU(df, rays.direction_y + i),
+               dz = hn::LoadU(df, rays.direction_z + i);
+    auto below = hn::LoadU(df, t_below + i), above = hn::LoadU(df, t_above + i);
+    for (int step = 0; step < steps; ++step) {
+      const auto mid = hn::Mul(half, hn::Add(below, above));
+      // origin + mid * direction, unfused as in the scalar code
+      const auto value = lattice.Trilinear(hn::Add(ox, hn::Mul(mid, dx)), hn::Add(oy, hn::Mul(mid, dy)), hn::Add(oz, hn::Mul(mid, dz)));
+      const auto inside = hn::Ge(value, level);  // false for NaN, as the scalar test
+      above = hn::IfThenElse(inside, mid, above);
+      below = hn::IfThenElse(inside, below, mid);
+    }
+    hn::StoreU(hn::Mul(half, hn::Add(below, above)), df, t_hit + i);
+  }
+}
+
+template <ScalarType kType>
+void SamplePointsOf(const SimdVolume& v, const float* HWY_RESTRICT x, const float* HWY_RESTRICT y,
+                    const float* HWY_RESTRICT z, int count, float* HWY_RESTRICT out) {
+  const hn::ScalableTag<float> df;
+  const int lanes = int(hn::Lanes(df));
+  const Lattice<decltype(df), kType> lattice(v);
+  for (int i = 0; i < count; i += lanes)
+    hn::StoreU(lattice.Trilinear(hn::LoadU(df, x + i), hn::LoadU(df, y + i), hn::LoadU(df, z + i)), df, out + i);
+}
+
+template <ScalarType kType>
 int ReduceRunOf(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
                 int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum, int* skipped) {
   const hn::ScalableTag<float> df;
@@ -546,6 +580,18 @@ void SampleRun(const SimdVolume& v, const float* origin, const float* direction,
   ForVoxelType(v.type, [&](auto type) { SampleRunOf<decltype(type)::value>(v, origin, direction, t0, j, step, first, count, out); });
 }
 
+void BisectCrossings(const SimdVolume& v, const RayBatch& rays, int count, const float* HWY_RESTRICT t_below,
+                     const float* HWY_RESTRICT t_above, float iso, int steps, float* HWY_RESTRICT t_hit) {
+  ForVoxelType(v.type, [&](auto type) {
+    BisectCrossingsOf<decltype(type)::value>(v, rays, count, t_below, t_above, iso, steps, t_hit);
+  });
+}
+
+void SamplePoints(const SimdVolume& v, const float* HWY_RESTRICT x, const float* HWY_RESTRICT y,
+                  const float* HWY_RESTRICT z, int count, float* HWY_RESTRICT out) {
+  ForVoxelType(v.type, [&](auto type) { SamplePointsOf<decltype(type)::value>(v, x, y, z, count, out); });
+}
+
 int ReduceRun(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
               int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum, int* skipped) {
   return ForVoxelType(v.type, [&](auto type) {
@@ -583,6 +629,8 @@ HWY_AFTER_NAMESPACE();
 namespace voxray {
 
 HWY_EXPORT(SampleRun);
+HWY_EXPORT(BisectCrossings);
+HWY_EXPORT(SamplePoints);
 HWY_EXPORT(CompositeRun);
 HWY_EXPORT(ReduceRun);
 HWY_EXPORT(TargetName);
@@ -638,6 +686,15 @@ SimdVolume makeSimdVolume(const Volume& volume, const YPairCopy* y_pairs) {
 void sampleRun(const SimdVolume& volume, const float origin[3], const float direction[3], float t0, float j,
                float step, int first, int count, float* out) {
   HWY_DYNAMIC_DISPATCH(SampleRun)(volume, origin, direction, t0, j, step, first, count, out);
+}
+
+void bisectCrossings(const SimdVolume& volume, const RayBatch& rays, int count, const float* t_below,
+                     const float* t_above, float iso, int steps, float* t_hit) {
+  HWY_DYNAMIC_DISPATCH(BisectCrossings)(volume, rays, count, t_below, t_above, iso, steps, t_hit);
+}
+
+void samplePoints(const SimdVolume& volume, const float* x, const float* y, const float* z, int count, float* out) {
+  HWY_DYNAMIC_DISPATCH(SamplePoints)(volume, x, y, z, count, out);
 }
 
 int reduceRun(const SimdVolume& volume, const float origin[3], const float direction[3], float t0, float j,

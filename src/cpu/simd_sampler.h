@@ -52,6 +52,22 @@ inline constexpr int kSimdRunMax = 64;
 void sampleRun(const SimdVolume& volume, const float origin[3], const float direction[3], float t0, float j,
                float step, int first, int count, float* out);
 
+// Several rays side by side, one per lane (isosurface hits, a tile's at a time). Arrays hold
+// `count` entries and are read in whole vectors: their length must be a multiple of
+// kSimdBatchMultiple, the padding any finite numbers.
+inline constexpr int kSimdBatchMultiple = 16;
+struct RayBatch {
+  const float *origin_x, *origin_y, *origin_z, *direction_x, *direction_y, *direction_z;  // index space
+};
+// t_hit[i] = the crossing of `iso` known to lie in (t_below[i], t_above[i]] along ray i,
+// refined by `steps` bisection steps (the midpoint taken when its value is at or above iso, as
+// the bracket's upper end), then the last bracket's midpoint: Marcher::bisect, one lane a ray.
+void bisectCrossings(const SimdVolume& volume, const RayBatch& rays, int count, const float* t_below,
+                     const float* t_above, float iso, int steps, float* t_hit);
+// out[i] = trilinear value at (x[i], y[i], z[i]) (index space), i < count; the arrays padded
+// as a RayBatch's.
+void samplePoints(const SimdVolume& volume, const float* x, const float* y, const float* z, int count, float* out);
+
 // The minimum, maximum and sum of samples [first, first + count) of the ray (as in
 // sampleRun), folded into *lo, *hi and *sum: MIP, MinIP and average in one pass. Stops
 // after the first sample at or above stop_hi or at or below stop_lo; returns the number
