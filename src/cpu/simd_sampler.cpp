@@ -8,11 +8,12 @@
 #include <type_traits>
 
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include <hwy/highway.h>
 #include <hwy/contrib/math/math-inl.h>
 
+#include "cpu/parallel.h"
 #include "cpu/simd_sampler.h"
 
 HWY_BEFORE_NAMESPACE();
@@ -654,8 +655,10 @@ YPairCopy yPairs(const Volume& volume) {
   std::fill_n(pairs.bytes.get() + pairs.byte_count - 4, 4, std::uint8_t(0));
   const std::uint8_t* v = reinterpret_cast<const std::uint8_t*>(volume.data.data());
   // By planes on every thread: most of the time is the kernel's first touch of each page
-  // (the brain's 70 MB took ~70 ms on one thread, zeroed first).
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nz), [&](const tbb::blocked_range<std::size_t>& planes) {
+  // (the brain's 70 MB took ~70 ms on one thread, zeroed first). parallelFor, as the renderer's
+  // tiles, so that ThreadSanitizer builds check the planes' writes, not TBB's scheduler.
+  tbb::task_arena arena;
+  parallelFor(arena, tbb::blocked_range<std::size_t>(0, nz), [&](const tbb::blocked_range<std::size_t>& planes) {
     for (std::size_t z = planes.begin(); z < planes.end(); ++z)
       for (std::size_t y = 0; y < ny; ++y) {
         const std::uint8_t* row = v + (z * ny + y) * nx;
