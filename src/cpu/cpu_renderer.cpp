@@ -449,10 +449,25 @@ class Marcher {
   }
 
   glm::vec3 shade(glm::vec3 color, glm::vec3 p_index, float t, const IndexRay& ray) const {
-    glm::vec3 differences((value(p_index + glm::vec3(h_, 0, 0)) - value(p_index - glm::vec3(h_, 0, 0))),
-                          (value(p_index + glm::vec3(0, h_, 0)) - value(p_index - glm::vec3(0, h_, 0))),
-                          (value(p_index + glm::vec3(0, 0, h_)) - value(p_index - glm::vec3(0, 0, h_))));
-    return shadeWithDifferences(color, differences, t, ray);
+    glm::vec3 points[6];
+    float values[6];
+    gradientPoints(p_index, points);
+    for (int i = 0; i < 6; ++i) values[i] = value(points[i]);
+    return shadeWithDifferences(color, centralDifferences(values), t, ray);
+  }
+  // The six points of the central differences at p (index space): p + h e_x, p - h e_x, then
+  // y, then z; and the differences f(p + h e_a) - f(p - h e_a) from their values. Shared by
+  // shade() and the isosurface batches.
+  void gradientPoints(glm::vec3 p, glm::vec3 points[6]) const {
+    for (int a = 0; a < 3; ++a) {
+      glm::vec3 offset(0.0f);
+      offset[a] = h_;
+      points[2 * a] = p + offset;
+      points[2 * a + 1] = p - offset;
+    }
+  }
+  static glm::vec3 centralDifferences(const float values[6]) {
+    return {values[0] - values[1], values[2] - values[3], values[4] - values[5]};
   }
 
   // Blinn-Phong from the central differences f(p + h e_a) - f(p - h e_a) in index space.
@@ -609,7 +624,6 @@ class Marcher {
     alignas(64) float t_below[kBatch], t_above[kBatch], t_hit[kBatch];
     alignas(64) float gx[6 * kBatch], gy[6 * kBatch], gz[6 * kBatch], g[6 * kBatch];
     int count = 0;
-    const float h = h_;
     auto finish = [&] {
       if (count == 0) return;
       // Padding up to whole vectors: copies of the first hit.
@@ -622,18 +636,14 @@ class Marcher {
       if (shading_) {
         for (int i = 0; i < padded; ++i) {
           const glm::vec3 p = i < count ? hits[i].ray.origin + t_hit[i] * hits[i].ray.direction : glm::vec3(0.0f);
-          float* out[3] = {gx + 6 * i, gy + 6 * i, gz + 6 * i};
-          for (int a = 0; a < 3; ++a)  // p + h e_a, then p - h e_a, as shade() takes them
-            for (int c = 0; c < 3; ++c) {
-              out[c][2 * a] = c == a ? p[c] + h : p[c];
-              out[c][2 * a + 1] = c == a ? p[c] - h : p[c];
-            }
+          glm::vec3 points[6];
+          gradientPoints(p, points);
+          for (int k = 0; k < 6; ++k) gx[6 * i + k] = points[k].x, gy[6 * i + k] = points[k].y, gz[6 * i + k] = points[k].z;
         }
         samplePoints(simd_volume_, gx, gy, gz, 6 * padded, g);
       }
       for (int i = 0; i < count; ++i) {
-        const float* v = g + 6 * i;
-        const glm::vec3 differences = shading_ ? glm::vec3(v[0] - v[1], v[2] - v[3], v[4] - v[5]) : glm::vec3(0.0f);
+        const glm::vec3 differences = shading_ ? centralDifferences(g + 6 * i) : glm::vec3(0.0f);
         sum.at(hits[i].x, hits[i].y) += withBackground(isosurfaceColor(hits[i].ray, t_hit[i], &differences));
       }
       count = 0;

@@ -185,26 +185,27 @@ struct Lattice {
     cell.fz = hn::Sub(pz, hn::ConvertTo(df, iz));
     cell.b = ByteOffset(ix, iy, iz);
     const auto y1 = oy, z1 = oz;  // every axis has >= 4 voxels here
+    // Row (y, z) from its voxels x-1 .. x+2: the value along x at fx, and the x difference.
+    auto keepRow = [&](int y, int z, const VF a[4]) HWY_ATTR {
+      cell.r[y][z] = Lerp(a[1], a[2], cell.fx);
+      cell.gx[y][z] = Lerp(hn::Sub(a[2], a[0]), hn::Sub(a[3], a[1]), cell.fx);
+    };
     VF a[4];
-    if (y_pairs) {  // per plane, x-1 .. x+2 of both rows in two words (at x-1 and x+1)
-      for (int z = 0; z < 2; ++z) {
-        auto plane = z ? hn::Add(cell.b, z1) : cell.b;
+    for (int z = 0; z < 2; ++z) {
+      auto plane = z ? hn::Add(cell.b, z1) : cell.b;
+      if (y_pairs) {  // x-1 .. x+2 of both rows in two words (at x-1 and x+1)
         const auto left = PairWord(hn::Sub(plane, bytes)), right = PairWord(hn::Add(plane, bytes));
         for (int y = 0; y < 2; ++y) {
           a[0] = PairByte(left, y), a[1] = PairByte(left, 2 + y), a[2] = PairByte(right, y), a[3] = PairByte(right, 2 + y);
-          cell.r[y][z] = Lerp(a[1], a[2], cell.fx);
-          cell.gx[y][z] = Lerp(hn::Sub(a[2], a[0]), hn::Sub(a[3], a[1]), cell.fx);
+          keepRow(y, z, a);
+        }
+      } else {
+        for (int y = 0; y < 2; ++y) {
+          FetchRow4(hn::Sub(y ? hn::Add(plane, y1) : plane, bytes), a);
+          keepRow(y, z, a);
         }
       }
-      return cell;
     }
-    for (int y = 0; y < 2; ++y)
-      for (int z = 0; z < 2; ++z) {
-        auto row = hn::Add(cell.b, hn::Add(y ? y1 : hn::Zero(di), z ? z1 : hn::Zero(di)));
-        FetchRow4(hn::Sub(row, bytes), a);
-        cell.r[y][z] = Lerp(a[1], a[2], cell.fx);
-        cell.gx[y][z] = Lerp(hn::Sub(a[2], a[0]), hn::Sub(a[3], a[1]), cell.fx);
-      }
     return cell;
   }
   // The trilinear value from the cell's rows: for interior lanes, the same numbers as
