@@ -73,7 +73,7 @@ endif()
 # cpu: the multi-threaded CPU ray marcher.
 # Highway: portable SIMD with runtime dispatch (libhwy-dev).
 pkg_check_modules(HWY REQUIRED IMPORTED_TARGET libhwy)
-add_library(voxray_cpu STATIC src/cpu/cpu_renderer.cpp src/cpu/simd_sampler.cpp)
+add_library(voxray_cpu STATIC src/cpu/cpu_renderer.cpp src/cpu/cell_mask.cpp src/cpu/simd_sampler.cpp)
 target_link_libraries(voxray_cpu PUBLIC voxray_core PRIVATE TBB::tbb PkgConfig::HWY)
 if(VOXRAY_SANITIZE)
   # A sanitizer build compiles and tests the SIMD kernels for AVX-512 and the scalar fallback

@@ -7,6 +7,7 @@
 #include <limits>
 #include <random>
 
+#include "cpu/cell_mask.h"
 #include "cpu/sampler.h"
 #include "cpu/simd_sampler.h"
 #include "core/image.h"
@@ -317,5 +318,195 @@ TEST(Simd, ARendererPreparedForManyFramesGivesTheSamePicture) {
     int shown = 0;
     for (const glm::vec4& p : plain.pixels) shown += p.a > 0.1f;
     EXPECT_GT(shown, 200) << "mode " << int(mode) << " must show the volume";
+  }
+}
+
+namespace {
+
+// Every bit of the cell mask against its cell's eight corners (the upper ones clamped to the
+// volume), for intervals that take few cells, most, none and all.
+template <typename T>
+void cellMaskMatchesTheCorners(std::array<std::int64_t, 3> dims, std::mt19937& rng) {
+  const Volume v = randomVolume<T>(dims, rng);
+  const double lo = v.range[0], width = v.range[1] - v.range[0], inf = std::numeric_limits<double>::infinity();
+  const double whole = std::floor(lo + 0.5 * width);
+  const std::vector<std::pair<double, double>> intervals = {
+      {lo + 0.97 * width, inf}, {-inf, lo + 0.03 * width}, {lo + 0.3 * width, lo + 0.6 * width},
+      {whole + 0.25, whole + 0.75}, {whole, whole}, {v.range[1] + 1.0, inf}, {-inf, inf}, {2.0, 1.0}};
+  const std::int64_t nx = dims[0], ny = dims[1], nz = dims[2];
+  for (auto [a, b] : intervals) {
+    SCOPED_TRACE(testing::Message() << scalarTypeName(v.type) << " " << nx << "x" << ny << "x" << nz << " [" << a << ", " << b << "]");
+    const CellMask mask = cellMask(v, a, b);
+    ASSERT_EQ(mask.byte_count, std::size_t((v.voxelCount() + 7) / 8 + 4));
+    std::int64_t wrong = 0, set = 0;
+    for (std::int64_t z = 0; z < nz; ++z)
+      for (std::int64_t y = 0; y < ny; ++y)
+        for (std::int64_t x = 0; x < nx; ++x) {
+          double cell_lo = inf, cell_hi = -inf;
+          for (std::int64_t k : {z, std::min(z + 1, nz - 1)})
+            for (std::int64_t j : {y, std::min(y + 1, ny - 1)})
+              for (std::int64_t i : {x, std::min(x + 1, nx - 1)}) {
+                cell_lo = std::min(cell_lo, v.voxelValue(i, j, k));
+                cell_hi = std::max(cell_hi, v.voxelValue(i, j, k));
+              }
+          const bool expected = a <= b && cell_lo <= b && cell_hi >= a;  // [a, b] empty when a > b
+          const bool bit = mask.cell(std::size_t((z * ny + y) * nx + x));
+          wrong += bit != expected;
+          set += bit;
+        }
+    EXPECT_EQ(wrong, 0);
+    if (a == -inf && b == inf) {
+      EXPECT_EQ(set, v.voxelCount());
+    }
+    if (!(a <= b) || a > v.range[1]) {
+      EXPECT_EQ(set, 0);
+    }
+  }
+}
+
+// A smooth 8-bit field (sparse above the middle of its range), its cell mask for the values at
+// or above `level`, and random rays: the kernels give the same numbers with the mask as
+// without, from the volume and from its y-pair copy.
+void cellMaskChangesNoKernelResult(std::array<std::int64_t, 3> dims) {
+  Volume v, unused;
+  ASSERT_NO_FATAL_FAILURE((kernelAndScalarPair<std::uint8_t, std::int32_t>(dims, 255.0, v, unused)));
+  const YPairCopy pairs = yPairs(v);
+  const float level = float(v.range[0] + 0.7 * (v.range[1] - v.range[0]));
+  const CellMask mask = cellMask(v, level, std::numeric_limits<double>::infinity());
+  std::size_t set = 0;
+  for (std::int64_t i = 0; i < v.voxelCount(); ++i) set += mask.cell(std::size_t(i));
+  ASSERT_GT(set, 0u);
+  ASSERT_LT(set, std::size_t(v.voxelCount()) / 2) << "the mask must leave cells out";
+  // A TF transparent below `level` (table cells from 178 of 256 on can show), shaded.
+  std::vector<float> table(4 * 256, 0.0f);
+  const float tf_lo = float(v.range[0]), tf_scale = 255.0f / float(v.range[1] - v.range[0]);
+  const int first_cell = int(std::floor((level - tf_lo) * tf_scale));
+  for (int e = first_cell + 1; e < 256; ++e) {
+    const float x = float(e) / 255.0f;
+    table[4 * e + 0] = x, table[4 * e + 1] = 1.0f - x, table[4 * e + 2] = 0.5f, table[4 * e + 3] = 0.05f + 0.3f * x;
+  }
+  SimdComposite terms;
+  terms.tf_rgba = table.data();
+  terms.tf_size = 256;
+  terms.tf_lo = tf_lo, terms.tf_scale = tf_scale;
+  terms.tf_visible_first_cell = first_cell, terms.tf_visible_last_cell = 254;
+  terms.shading = true;
+  terms.threshold = level;
+  terms.gradient_h = 1.0f;
+  for (int c = 0; c < 3; ++c) terms.gradient_to_world[4 * c] = 1.0f;
+  terms.light_color[0] = terms.light_color[1] = terms.light_color[2] = 1.0f;
+  terms.ambient = 0.2f, terms.diffuse = 0.7f, terms.specular = 0.3f, terms.shininess = 20.0f;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> pos(-1.0f, float(std::max({dims[0], dims[1], dims[2]})) + 1.0f);
+  std::uniform_real_distribution<float> dir(-1.0f, 1.0f);
+  int skipped_rays = 0, hits = 0;
+  for (const SimdVolume& sv : {makeSimdVolume(v), makeSimdVolume(v, &pairs)})
+    for (int ray = 0; ray < 400; ++ray) {
+      float o[3] = {pos(rng), pos(rng), pos(rng)}, d[3] = {dir(rng), dir(rng), dir(rng)};
+      const float t0 = 0.1f, j = 0.61f, step = 0.35f;
+      const int first = ray % 7, count = 1 + ray % kSimdRunMax;
+      const int at = firstAtOrAbove(sv, o, d, t0, j, step, first, count, level);
+      ASSERT_EQ(firstAtOrAbove(sv, o, d, t0, j, step, first, count, level, mask.data()), at) << "ray " << ray;
+      hits += at < count;
+      for (int c = 0; c < 3; ++c) terms.world_direction[c] = d[c];
+      float color[2][3] = {{0, 0, 0}, {0, 0, 0}}, transmittance[2] = {1.0f, 1.0f};
+      terms.cell_mask = nullptr;
+      const int used0 = compositeRun(sv, terms, o, d, t0, j, step, first, count, 0.05f, color[0], &transmittance[0]);
+      terms.cell_mask = mask.data();
+      const int used1 = compositeRun(sv, terms, o, d, t0, j, step, first, count, 0.05f, color[1], &transmittance[1]);
+      ASSERT_EQ(used0, used1) << "ray " << ray;
+      ASSERT_EQ(transmittance[0], transmittance[1]) << "ray " << ray;
+      for (int c = 0; c < 3; ++c) ASSERT_EQ(color[0][c], color[1][c]) << "ray " << ray << " channel " << c;
+      skipped_rays += transmittance[0] == 1.0f;
+    }
+  EXPECT_GT(hits, 40) << "rays must reach the level";
+  EXPECT_GT(800 - skipped_rays, 40) << "rays must composite something";
+}
+
+}  // namespace
+
+TEST(Simd, CellMaskBitsAreTheirCellsCornerRanges) {
+  forEachSimdTarget([](const char* target) {
+    SCOPED_TRACE(target);
+    std::mt19937 rng(3);
+    for (std::array<std::int64_t, 3> dims : std::vector<std::array<std::int64_t, 3>>{
+             {37, 11, 9}, {64, 8, 8}, {230, 40, 17}, {5, 1, 3}, {1, 7, 6}, {9, 3, 1}, {1, 1, 1}}) {
+      cellMaskMatchesTheCorners<std::uint8_t>(dims, rng);
+      cellMaskMatchesTheCorners<std::uint16_t>(dims, rng);
+      cellMaskMatchesTheCorners<std::int16_t>(dims, rng);
+    }
+  });
+  std::mt19937 rng(4);
+  EXPECT_FALSE(cellMaskSupports(randomVolume<float>({4, 4, 4}, rng)));
+  EXPECT_TRUE(cellMask(randomVolume<float>({4, 4, 4}, rng), 0.0, 1.0).empty());
+}
+
+TEST(Simd, TheCellMaskChangesNoKernelResult) {
+  forEachSimdTarget([](const char* target) {
+    SCOPED_TRACE(target);
+    cellMaskChangesNoKernelResult({23, 19, 17});
+    cellMaskChangesNoKernelResult({40, 9, 30});
+  });
+}
+
+// Through the renderer: with empty-space skipping (which brings the cell mask for composite and
+// isosurface with 8- and 16-bit voxels) the picture is the one taken without, to a rounding. A
+// 16-bit volume with a plateau whose value lies in the TF's first visible cell (and is the iso
+// value): a mask that left out one cell too many would leave the plateau out.
+TEST(Simd, TheCellMaskChangesNoPicture) {
+  Volume smooth, unused;
+  ASSERT_NO_FATAL_FAILURE((kernelAndScalarPair<std::uint8_t, std::int32_t>({34, 30, 26}, 255.0, smooth, unused)));
+  Volume plateau = makeVolume({34, 30, 26}, ScalarType::u16);
+  for (int k = 0; k < 26; ++k)
+    for (int j = 0; j < 30; ++j)
+      for (int i = 0; i < 34; ++i) {
+        const bool in_box = i >= 6 && i < 20 && j >= 5 && j < 24 && k >= 4 && k < 21;
+        const double r = std::sqrt((i - 24.0) * (i - 24.0) + (j - 16.0) * (j - 16.0) + (k - 14.0) * (k - 14.0));
+        plateau.voxels<std::uint16_t>()[(k * 30 + j) * 34 + i] = r < 6.0 ? 2000 : in_box ? 990 : 0;
+      }
+  computeRange(plateau);
+  struct Case {
+    const Volume* volume;
+    RenderMode mode;
+    glm::dvec2 tf_range;
+    std::vector<glm::dvec2> opacity;
+    double iso;
+  };
+  const double lo = smooth.range[0], hi = smooth.range[1], width = hi - lo;
+  const std::vector<Case> cases = {
+      {&smooth, RenderMode::composite, {lo, hi}, {{lo, 0.0}, {lo + 0.62 * width, 0.0}, {hi, 0.6}}, 0.0},
+      {&smooth, RenderMode::composite, {lo, hi},
+       {{lo, 0.0}, {lo + 0.3 * width, 0.0}, {lo + 0.31 * width, 0.3}, {lo + 0.5 * width, 0.3}, {lo + 0.51 * width, 0.0}, {hi, 0.0}}, 0.0},
+      {&smooth, RenderMode::isosurface, {lo, hi}, {{lo, 1.0}, {hi, 1.0}}, lo + 0.66 * width},
+      // Table cells 2550 / 4095 values wide: 990 lies in the first that can show, [989.5, 990.1).
+      {&plateau, RenderMode::composite, {0.0, 2550.0}, {{0.0, 0.0}, {989.9, 0.0}, {990.2, 0.3}, {2550.0, 0.3}}, 0.0},
+      {&plateau, RenderMode::isosurface, {0.0, 2550.0}, {{0.0, 1.0}, {2550.0, 1.0}}, 990.0}};
+  for (const Case& c : cases) {
+    const Volume& v = *c.volume;
+    Scene s = smallView({70.0, -50.0, 45.0}, {17.0, 15.0, 13.0}, 0.4);
+    s.shading.enabled = true;
+    s.render.mode = c.mode;
+    s.render.iso_value = c.iso;
+    s.tf.range = c.tf_range;
+    s.tf.opacity_points = c.opacity;
+    RenderParams params = makeRenderParams(s, v);
+    const TransferTable table = bakeTransferFunction(s.tf, v.range);
+    for (bool prepared : {false, true}) {
+      SCOPED_TRACE(testing::Message() << scalarTypeName(v.type) << " mode " << int(c.mode) << " prepared " << prepared);
+      CpuRenderer with(v), without(v);
+      if (prepared) with.prepareForManyFrames(), without.prepareForManyFrames();
+      params.mode.w = 1;
+      const Image a = renderCpu(with, params, table);
+      params.mode.w = 0;
+      const Image b = renderCpu(without, params, table);
+      // Runs split at other samples composite in other groups of lanes: a rounding apart.
+      float largest = 0.0f;
+      for (std::size_t i = 0; i < a.pixels.size(); ++i)
+        for (int ch = 0; ch < 4; ++ch) largest = std::max(largest, std::abs(a.pixels[i][ch] - b.pixels[i][ch]));
+      EXPECT_LT(largest, 1e-5f);
+      int shown = 0;
+      for (const glm::vec4& p : a.pixels) shown += p.a > 0.05f;
+      EXPECT_GT(shown, 150) << "the volume must show";
+    }
   }
 }

@@ -16,6 +16,7 @@
 #include "core/blue_noise.h"
 #include "core/error.h"
 #include "core/empty_space.h"
+#include "cpu/cell_mask.h"
 #include "cpu/parallel.h"
 #include "cpu/sampler.h"
 #include "cpu/simd_sampler.h"
@@ -82,6 +83,27 @@ glm::ivec2 visibleCells(const TransferTable& table) {
   return {std::max(first - 1, 0), last < 0 ? -1 : std::min(last, entries - 2)};
 }
 
+// The values a sample must have to fall in the table cells [first, last] of `table`, widened
+// by a margin for the rounding of the kernel's interpolation and table coordinate: a cell
+// mask of this interval leaves out no sample the TF can show. Unbounded on a side where the
+// cells reach the table's end (the table clamps there).
+glm::dvec2 visibleValues(const TransferTable& table, glm::ivec2 cells) {
+  const double infinity = std::numeric_limits<double>::infinity();
+  const int last_cell = int(table.rgba.size()) - 2;
+  if (cells.x > cells.y) return {infinity, -infinity};  // nothing visible
+  if (!(table.scale > 0.0f) || !std::isfinite(table.scale)) return {-infinity, infinity};
+  const double width = 1.0 / double(table.scale);  // a cell's width in values
+  const double lo = cells.x <= 0 ? -infinity : double(table.lo) + cells.x * width;
+  const double hi = cells.y >= last_cell ? infinity : double(table.lo) + (cells.y + 1) * width;
+  const double margin = 1e-5 * (std::abs(double(table.lo)) + (last_cell + 1) * width + 1.0);
+  return {lo - margin, hi + margin};
+}
+
+// The values at or above `iso`, widened as visibleValues.
+glm::dvec2 atOrAbove(float iso) {
+  return {double(iso) - 1e-5 * (std::abs(double(iso)) + 1.0), std::numeric_limits<double>::infinity()};
+}
+
 IndexRay makeIndexRay(const RenderParams& p, int x, int y) {
   float u = (float(x) + 0.5f) / float(p.image.x) * 2.0f - 1.0f;
   float v = 1.0f - (float(y) + 0.5f) / float(p.image.y) * 2.0f;
@@ -128,7 +150,7 @@ class Marcher {
  public:
   Marcher(const Volume& volume, const RenderParams& p, const TransferTable& tf, const TransferTable& tf_step,
           glm::ivec2 visible_cells, const BrickGrid& grid, const std::vector<std::uint8_t>& occupied,
-          const YPairCopy& y_pairs)
+          const YPairCopy& y_pairs, const CellMask& cell_mask)
       : sampler_(volume), p_(p), tf_(tf), tf_step_(tf_step), noise_(blueNoise()), grid_(grid), occupied_(occupied) {
     skipping_ = p.mode.w != 0 && !occupied.empty();
     step_ = p.dims.w;
@@ -157,6 +179,8 @@ class Marcher {
       simd_terms_.diffuse = p.shadingTerms.y;
       simd_terms_.specular = p.shadingTerms.z;
       simd_terms_.shininess = p.shadingTerms.w;
+      cell_mask_ = cell_mask.empty() ? nullptr : cell_mask.data();
+      simd_terms_.cell_mask = p.mode.x == kModeComposite ? cell_mask_ : nullptr;
     }
   }
 
@@ -688,14 +712,11 @@ class Marcher {
       if (simd_) {  // runs through the occupied bricks, up to kSimdRunMax samples a call
         const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
         const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
-        const float below = -std::numeric_limits<float>::infinity();
         auto keep = [this](std::size_t b) { return occupied(b); };
         samples += forEachKeptRun(ray, j, n, kSimdRunMax, skipping_, true, keep, [&](int k, int& end) {
-          float lo = std::numeric_limits<float>::infinity(), hi = below;
-          double sum = 0.0;
-          int folded = reduceRun(simd_volume_, o, d, ray.t0, j, step_, k, end - k, below, iso, &lo, &hi, &sum);
-          if (hi < iso) return true;
-          end = k + folded;
+          const int at = firstAtOrAbove(simd_volume_, o, d, ray.t0, j, step_, k, end - k, iso, cell_mask_);
+          if (at == end - k) return true;
+          end = k + at + 1;
           hit(end - 1, ray.t0 + (float(end - 1) + j) * step_);
           return false;
         });
@@ -734,6 +755,7 @@ class Marcher {
   bool nearest_ = false, shading_ = false, headlight_ = false, skipping_ = false, simd_ = false;
   SimdVolume simd_volume_;
   SimdComposite simd_terms_;  // the per-ray fields are filled in composite()
+  const std::uint8_t* cell_mask_ = nullptr;  // composite and isosurface: CpuRenderer's cell mask
   float h_;
   glm::mat3 gradient_to_world_;
 };
@@ -758,6 +780,17 @@ void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParam
     if (grid_.range.empty()) grid_ = buildBrickGrid(volume_);
     occupied_ = occupancy(grid_, tf, params);
   }
+  // Within the bricks kept, the cells that can hold a visible value (composite) or one at or
+  // above the iso value. Built again only when that interval changes (not for a new colour).
+  const int mode = params.mode.x;
+  if (params.mode.w != 0 && (mode == kModeComposite || mode == kModeIsosurface) && params.mode.y != kInterpNearest &&
+      cellMaskSupports(volume_)) {
+    const glm::dvec2 values = mode == kModeComposite ? visibleValues(tf_step_, visible_cells_) : atOrAbove(params.march.w);
+    if (cell_mask_.empty() || values != cell_mask_values_) cell_mask_ = cellMask(volume_, values.x, values.y);
+    cell_mask_values_ = values;
+  } else {
+    cell_mask_ = {};
+  }
 }
 
 void CpuRenderer::prepareForManyFrames() {
@@ -776,7 +809,7 @@ void CpuRenderer::addFrame(const RenderParams& params, int frame, PixelRect rect
     tbb::task_arena arena(thread_count);
     visitScalarType(volume_.type, [&](auto tag) {
       using T = decltype(tag);
-      Marcher<T> marcher(volume_, params, tf_, tf_step_, visible_cells_, grid_, occupied_, y_pairs_);
+      Marcher<T> marcher(volume_, params, tf_, tf_step_, visible_cells_, grid_, occupied_, y_pairs_, cell_mask_);
       parallelFor(arena, tbb::blocked_range2d<int>(rect.y0, rect.y1, kTileSize, rect.x0, rect.x1, kTileSize),
                   [&](const tbb::blocked_range2d<int>& tile) {
                     FlushDenormalsScope flush_denormals;

@@ -10,6 +10,7 @@
 #include "core/render_params.h"
 #include "core/transfer_function.h"
 #include "core/volume.h"
+#include "cpu/cell_mask.h"
 #include "cpu/simd_sampler.h"
 
 namespace voxray {
@@ -37,8 +38,10 @@ class CpuRenderer {
   // Keeps a reference to `volume`, which must outlive the renderer. `grid`: the volume's
   // brick grid when the caller has it (copied), else built here when skipping needs it.
   explicit CpuRenderer(const Volume& volume, const BrickGrid* grid = nullptr);
-  // `tf` is the baked table (uncorrected); the opacity correction for params' step and
-  // the occupancy map for params' mode are made here.
+  // `tf` is the baked table (uncorrected); the opacity correction for params' step, the
+  // occupancy map for params' mode and, for composite and isosurface with 8- and 16-bit
+  // voxels, the cell mask (cpu/cell_mask.h: the brain's in ~9 ms on two cores, made again only
+  // when the interval of values that can show changes) are made here.
   void setTransferFunction(const TransferTable& tf, const RenderParams& params);
   // Adds frame `frame` of the progressive sequence (its jitter offsets) for the pixels of
   // `rect` to `sum`, an image of params' size, background included. threads <= 0 uses
@@ -59,6 +62,8 @@ class CpuRenderer {
   glm::ivec2 visible_cells_{0, -1};  // table cells of tf_step_ that can be visible (composite kernel)
   std::vector<std::uint8_t> occupied_;
   YPairCopy y_pairs_;  // of an 8-bit volume (prepareForManyFrames), for the vectorised sampler
+  CellMask cell_mask_;  // composite: the cells that can hold a value the TF shows
+  glm::dvec2 cell_mask_values_{0.0};  // the interval of values it was built for
   int pictures_ = 0;   // pictures renderCpu has rendered with this renderer
   friend Image renderCpu(CpuRenderer&, const RenderParams&, const TransferTable&, int, RenderStats*);
 };

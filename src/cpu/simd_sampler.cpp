@@ -134,18 +134,37 @@ struct Lattice {
     }
   }
 
-  // Trilinear value at index-space positions, clamped to the voxel centres: the same
-  // arithmetic, in the same order, as VoxelSampler::trilinear.
-  VF Trilinear(VF px, VF py, VF pz) const {
+  // The cell that holds index-space positions clamped to the voxel centres, and the
+  // positions within it, as VoxelSampler::trilinear finds them.
+  struct Cell {
+    VI b;       // byte offset of its lower corner (at most n - 2 on an axis of two or more voxels)
+    VF fx, fy, fz;
+  };
+  Cell CellAt(VF px, VF py, VF pz) const {
     const auto zero = hn::Zero(df);
     px = hn::Min(hn::Max(px, zero), max_x);
     py = hn::Min(hn::Max(py, zero), max_y);
     pz = hn::Min(hn::Max(pz, zero), max_z);
-    auto ix = hn::Min(hn::ConvertTo(di, px), lo_x), iy = hn::Min(hn::ConvertTo(di, py), lo_y),
-         iz = hn::Min(hn::ConvertTo(di, pz), lo_z);
-    auto fx = hn::Sub(px, hn::ConvertTo(df, ix)), fy = hn::Sub(py, hn::ConvertTo(df, iy)),
-         fz = hn::Sub(pz, hn::ConvertTo(df, iz));
-    auto b = ByteOffset(ix, iy, iz);
+    const auto ix = hn::Min(hn::ConvertTo(di, px), lo_x), iy = hn::Min(hn::ConvertTo(di, py), lo_y),
+               iz = hn::Min(hn::ConvertTo(di, pz), lo_z);
+    Cell c;
+    c.b = ByteOffset(ix, iy, iz);
+    c.fx = hn::Sub(px, hn::ConvertTo(df, ix)), c.fy = hn::Sub(py, hn::ConvertTo(df, iy)), c.fz = hn::Sub(pz, hn::ConvertTo(df, iz));
+    return c;
+  }
+  // The lanes whose cell has its bit set in a CellMask: bit (i & 7) of byte i / 8, i the index
+  // of the cell's lower corner.
+  hn::Mask<DF> InCellMask(const std::uint8_t* mask, const Cell& c) const {
+    const auto voxel = hn::ShiftRight<size == 1 ? 0 : (size == 2 ? 1 : 2)>(c.b);
+    auto word = hn::BitCast(du, hn::GatherOffset(di, reinterpret_cast<const int32_t*>(mask), hn::ShiftRight<3>(voxel)));
+    auto bit = hn::And(word >> hn::BitCast(du, hn::And(voxel, hn::Set(di, 7))), hn::Set(du, 1u));
+    return hn::RebindMask(df, hn::Ne(bit, hn::Zero(du)));
+  }
+  // Trilinear value at index-space positions, clamped to the voxel centres: the same
+  // arithmetic, in the same order, as VoxelSampler::trilinear.
+  VF Trilinear(VF px, VF py, VF pz) const { return Trilinear(CellAt(px, py, pz)); }
+  VF Trilinear(const Cell& cell) const {
+    const auto fx = cell.fx, fy = cell.fy, fz = cell.fz, b = cell.b;
     if (y_pairs) {  // the cell's two faces, one word each
       const auto face0 = PairWord(b), face1 = PairWord(hn::Add(b, oz));
       return Lerp(Lerp(PairRow(face0, 0, fx), PairRow(face0, 1, fx), fy), Lerp(PairRow(face1, 0, fx), PairRow(face1, 1, fx), fy), fz);
@@ -370,6 +389,30 @@ int ReduceRunOf(const SimdVolume& v, const float* origin, const float* direction
   return folded;
 }
 
+template <ScalarType kType>
+int FirstAtOrAboveOf(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
+                     int first, int count, float level, const std::uint8_t* cell_mask) {
+  const hn::ScalableTag<float> df;
+  const int lanes = int(hn::Lanes(df));
+  const Lattice<decltype(df), kType> lattice(v);
+  const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
+  const auto at_least = hn::Set(df, level);
+  for (int i = 0; i < count; i += lanes) {
+    auto t = ray.T(df, first + i);
+    const auto cell = lattice.CellAt(ray.X(t), ray.Y(t), ray.Z(t));
+    auto valid = hn::FirstN(df, size_t(count - i));
+    if (cell_mask) {
+      valid = hn::And(valid, lattice.InCellMask(cell_mask, cell));
+      if (hn::AllFalse(df, valid)) continue;  // no cell of the vector reaches the level
+    }
+    const auto value = lattice.Trilinear(cell);
+    auto hits = hn::And(valid, hn::Ge(value, at_least));  // false for NaN
+    if constexpr (kType == ScalarType::f32) hits = hn::And(hits, hn::IsFinite(value));  // nor is +Inf a hit
+    if (!hn::AllFalse(df, hits)) return i + int(hn::FindFirstTrue(df, hits));
+  }
+  return count;
+}
+
 // x^e for x >= 0, as std::pow: 0^0 = 1, 0^e = 0. A whole exponent up to 1024 (the usual
 // Blinn-Phong shininess) by squaring: five multiplies for e = 20 instead of a log and an
 // exp, the same number to a few ulps.
@@ -424,6 +467,7 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
   // before was visible (both ways give the same numbers). Chest composite: 68 % of vectors
   // are transparent, brain composite 26 %.
   bool last_visible = false;
+  const bool masked = s.cell_mask != nullptr;
   constexpr bool floats = kType == ScalarType::f32;  // only float voxels can be NaN or Inf
   const auto all_lanes = hn::FirstN(df, size_t(lanes));
   const auto zero = hn::Zero(df), one = hn::Set(df, 1.0f);
@@ -461,6 +505,15 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
     // the cell's own four rows give the value and are kept for the gradient, which then needs
     // eight more rows instead of twelve (a row of four 8-bit voxels is one gather, as is the
     // voxel pair Trilinear reads).
+    // With a cell mask, a vector after a transparent one is first tested against it: where
+    // no lane's cell can hold a visible value, the vector is transparent without a fetch
+    // (after a visible vector the next is most often visible too, and is not tested).
+    const bool test_mask = masked && !last_visible;
+    typename Lattice<decltype(df), kType>::Cell sample_cell;
+    if (test_mask) {
+      sample_cell = lattice.CellAt(px, py, pz);
+      if (hn::AllFalse(df, hn::And(hn::FirstN(df, size_t(count - i)), lattice.InCellMask(s.cell_mask, sample_cell)))) continue;
+    }
     typename Lattice<decltype(df), kType>::CellRows cell_rows;
     const bool from_cell_rows =
         cell_rows_usable && (last_visible || !lattice.y_pairs) && hn::AllTrue(df, hn::Or(hn::Not(hn::FirstN(df, size_t(count - i))), lattice.RowInterior(px, py, pz)));
@@ -469,7 +522,7 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
       cell_rows = lattice.FetchCellRows(px, py, pz);
       value = lattice.CellValue(cell_rows);
     } else {
-      value = lattice.Trilinear(px, py, pz);
+      value = test_mask ? lattice.Trilinear(sample_cell) : lattice.Trilinear(px, py, pz);
     }
 
     // The TF, as TransferTable::lookup: a value that is not finite is transparent (entry 0).
@@ -594,6 +647,13 @@ void SamplePoints(const SimdVolume& v, const float* HWY_RESTRICT x, const float*
   ForVoxelType(v.type, [&](auto type) { SamplePointsOf<decltype(type)::value>(v, x, y, z, count, out); });
 }
 
+int FirstAtOrAbove(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
+                   int first, int count, float level, const std::uint8_t* cell_mask) {
+  return ForVoxelType(v.type, [&](auto type) {
+    return FirstAtOrAboveOf<decltype(type)::value>(v, origin, direction, t0, j, step, first, count, level, cell_mask);
+  });
+}
+
 int ReduceRun(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
               int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum, int* skipped) {
   return ForVoxelType(v.type, [&](auto type) {
@@ -635,6 +695,7 @@ HWY_EXPORT(BisectCrossings);
 HWY_EXPORT(SamplePoints);
 HWY_EXPORT(CompositeRun);
 HWY_EXPORT(ReduceRun);
+HWY_EXPORT(FirstAtOrAbove);
 HWY_EXPORT(TargetName);
 HWY_EXPORT(InterleaveRows);
 
@@ -699,6 +760,11 @@ void bisectCrossings(const SimdVolume& volume, const RayBatch& rays, int count, 
 
 void samplePoints(const SimdVolume& volume, const float* x, const float* y, const float* z, int count, float* out) {
   HWY_DYNAMIC_DISPATCH(SamplePoints)(volume, x, y, z, count, out);
+}
+
+int firstAtOrAbove(const SimdVolume& volume, const float origin[3], const float direction[3], float t0, float j,
+                   float step, int first, int count, float level, const std::uint8_t* cell_mask) {
+  return HWY_DYNAMIC_DISPATCH(FirstAtOrAbove)(volume, origin, direction, t0, j, step, first, count, level, cell_mask);
 }
 
 int reduceRun(const SimdVolume& volume, const float origin[3], const float direction[3], float t0, float j,

@@ -77,6 +77,13 @@ int reduceRun(const SimdVolume& volume, const float origin[3], const float direc
               float step, int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum,
               int* skipped = nullptr);
 
+// The isosurface search: the index i (from 0) of the first of samples [first, first + count)
+// of the ray (as in sampleRun) whose value is finite and at or above `level`, or count when
+// there is none. `cell_mask`: null, or the cell mask (cpu/cell_mask.h) of the values at or
+// above level; vectors whose cells all have bit 0 are not interpolated.
+int firstAtOrAbove(const SimdVolume& volume, const float origin[3], const float direction[3], float t0, float j,
+                   float step, int first, int count, float level, const std::uint8_t* cell_mask = nullptr);
+
 // What the vectorised composite kernel needs besides the volume: the TF table (as baked,
 // with the step's opacity correction applied) and the Blinn-Phong terms of DESIGN.md §5.
 struct SimdComposite {
@@ -94,6 +101,10 @@ struct SimdComposite {
   float light_position[3] = {}, light_color[3] = {};
   float ambient = 0.0f, diffuse = 0.0f, specular = 0.0f, shininess = 0.0f;
   float world_origin[3] = {}, world_direction[3] = {};  // the ray, for the light vectors
+  // Optional: the cell mask (cpu/cell_mask.h) of the values the TF can show. A vector of
+  // samples whose cells all have bit 0 is transparent, and is left out before it is
+  // interpolated; null: every vector is interpolated.
+  const std::uint8_t* cell_mask = nullptr;
 };
 
 // Composites samples [first, first + count) of the ray (as in sampleRun) front to back
