@@ -150,3 +150,54 @@ TEST(EmptySpace, MipTakesTheBrightestBrickFirstWithTheSameResult) {
     }
   }
 }
+
+// After the first ray of a tile row, MIP and MinIP take first the samples where the previous
+// ray found its extreme, then front to back what can still pass it. Blobs of random
+// brightness at random depths, seen in perspective with jitter, so that neighbouring rays find
+// their extremes in other bricks and at other depths: every pixel must be that of taking every
+// sample.
+TEST(EmptySpace, MipAndMinipFromTheNeighboursExtremeGiveTheSameResult) {
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> centre(4.0, 60.0), radius(2.0, 7.0), level(20.0, 100.0);
+  struct Blob {
+    double x, y, z, r, v;
+  };
+  std::vector<Blob> blobs(40);
+  for (Blob& b : blobs) b = {centre(rng), centre(rng) * 0.8, centre(rng) * 0.7, radius(rng), level(rng)};
+  std::uniform_real_distribution<float> noise(0.0f, 3.0f);
+  for (RenderMode mode : {RenderMode::mip, RenderMode::minip}) {
+    Volume v = proceduralVolume({64, 52, 45}, [&](int i, int j, int k) {
+      double value = 10.0;
+      for (const Blob& b : blobs) {
+        const double d = std::sqrt((i - b.x) * (i - b.x) + (j - b.y) * (j - b.y) + (k - b.z) * (k - b.z));
+        if (d < b.r) value = std::max(value, b.v * (1.0 - 0.5 * d / b.r));
+      }
+      return float(mode == RenderMode::mip ? value : 110.0 - value) + noise(rng);
+    });
+    Scene s;
+    s.render.mode = mode;
+    s.render.step = 0.5;
+    s.render.jitter = true;
+    s.camera.position = {120.0, -70.0, 60.0};
+    s.camera.target = {32.0, 26.0, 22.0};
+    s.camera.up = {0.0, 0.0, 1.0};
+    s.tf.range = glm::dvec2(0.0, 115.0);
+    s.tf.color_points = {{0.0, 0, 0, 0}, {115.0, 1, 1, 1}};
+    s.tf.opacity_points = {{0.0, 1.0}, {115.0, 1.0}};
+    s.image.width = 80;
+    s.image.height = 64;
+    RenderStats all, skipped;
+    Image a = renderWithSkipping(v, s, false, &all);
+    Image b = renderWithSkipping(v, s, true, &skipped);
+    int differ = 0, bright = 0;
+    for (std::size_t i = 0; i < a.pixels.size(); ++i) {
+      differ += a.pixels[i] != b.pixels[i];
+      bright += mode == RenderMode::mip ? a.pixels[i].r > 0.5f : a.pixels[i].r < 0.6f;
+    }
+    EXPECT_EQ(differ, 0) << renderModeName(mode);
+    EXPECT_GT(bright, 300) << renderModeName(mode) << ": the blobs must be in view";
+    EXPECT_LT(skipped.samples, all.samples * 9 / 10) << renderModeName(mode);
+    std::printf("  %-5s blobs: samples %llu -> %llu\n", renderModeName(mode), (unsigned long long)all.samples,
+                (unsigned long long)skipped.samples);
+  }
+}

@@ -185,7 +185,12 @@ class Marcher {
   }
 
   // Colour (premultiplied) and alpha of one pixel in one frame, background included.
-  glm::vec4 pixel(int x, int y, int frame, std::uint64_t& samples) const {
+  // Where the previous ray of a tile row found its MIP (MinIP) extreme, for the next one.
+  struct ExtremeHint {
+    bool valid = false;
+    float t_begin = 0.0f, t_end = 0.0f;  // the run that last raised (lowered) the extreme
+  };
+  glm::vec4 pixel(int x, int y, int frame, std::uint64_t& samples, ExtremeHint& hint) const {
     IndexRay ray = makeIndexRay(p_, x, y);
     glm::vec4 acc(0.0f);  // C (rgb) and A
     if (ray.t0 < ray.t1) {
@@ -195,7 +200,7 @@ class Marcher {
         case kModeAccumulate: acc = accumulate(ray, j, samples); break;
         case kModeMip:
         case kModeMinip:
-        case kModeAverage: acc = reduce(ray, j, samples); break;
+        case kModeAverage: acc = reduce(ray, j, samples, hint); break;
         case kModeIsosurface: acc = isosurface(ray, j, samples); break;
         default: break;
       }
@@ -206,8 +211,10 @@ class Marcher {
   // Adds the pixels [x0, x1) x [y0, y1) of frame `frame` to `sum`.
   void addTile(int x0, int x1, int y0, int y1, int frame, Image& sum, std::uint64_t& samples) const {
     if (p_.mode.x == kModeIsosurface && simd_) return addIsosurfaceTile(x0, x1, y0, y1, frame, sum, samples);
-    for (int y = y0; y < y1; ++y)
-      for (int x = x0; x < x1; ++x) sum.at(x, y) += pixel(x, y, frame, samples);
+    for (int y = y0; y < y1; ++y) {
+      ExtremeHint hint;  // from ray to ray along the row
+      for (int x = x0; x < x1; ++x) sum.at(x, y) += pixel(x, y, frame, samples, hint);
+    }
   }
 
  private:
@@ -376,7 +383,8 @@ class Marcher {
     });
   }
 
-  // MIP and MinIP take the brick along a ray with the most extreme range first, the highest
+  // The first ray of a tile row (hintFirst takes the others, from where this one found its
+  // extreme). MIP and MinIP take the brick along a ray with the most extreme range first, the highest
   // maximum (for MinIP the lowest minimum), then the others front to back. The maximum of a
   // set of samples does not depend on the order they are taken in, so the result is the
   // same; but once the brightest brick is taken the running maximum is close to the ray's
@@ -391,9 +399,44 @@ class Marcher {
   // until it returns false; returns the samples taken, or -1 (nothing taken) when the ray
   // crosses more than kMaxBricksPerRay bricks.
   static constexpr int kMaxBricksPerRay = 512;  // 6 KB on the stack: no allocation per ray
+  // Calls visit(brick, t_begin, t_end) for the bricks the ray crosses, front to back from the
+  // one holding `first` (the first from t = -infinity, the last to +infinity), until visit
+  // returns false; returns whether every brick was visited.
+  template <typename Visit>
+  bool forEachBrickSpan(const IndexRay& ray, glm::vec3 first, Visit&& visit) const {
+    std::size_t brick = visitBrick(ray, first).index;
+    float t_begin = -std::numeric_limits<float>::infinity();
+    bool stopped = false;
+    nextBrickEntry(ray, first, [&](std::size_t next, float t_entry) {
+      stopped = !visit(brick, t_begin, t_entry);
+      brick = next, t_begin = t_entry;
+      return stopped;
+    });
+    return !stopped && visit(brick, t_begin, std::numeric_limits<float>::infinity());
+  }
+  // A brick's maximum for MIP, minus its minimum for MinIP: larger may change the result more.
+  float extremeKey(std::size_t brick, bool mip) const { return mip ? grid_.range[brick].y : -grid_.range[brick].x; }
+  // The lattice samples of [t_begin, t_end) in runs of up to kSimdRunMax samples (run(k, end)
+  // until it returns false, which take returns then); adds them to *taken, and keeps the
+  // interval in `hint` when it moved the extreme.
+  template <typename Run>
+  bool takeInterval(const IndexRay& ray, float j, int n, bool mip, const float& hi, const float& lo, float t_begin,
+                    float t_end, ExtremeHint& hint, std::int64_t& taken, Run& run) const {
+    auto firstAtOrPast = [&](float t) { return int(std::clamp(latticeIndexAtOrPast(ray, t, j), 0.0f, float(n))); };
+    const float before = mip ? hi : lo;
+    bool go_on = true;
+    for (int k = firstAtOrPast(t_begin), last = firstAtOrPast(t_end); go_on && k < last;) {
+      int end = std::min(last, k + kSimdRunMax);
+      go_on = run(k, end);
+      taken += end - k;
+      k = end;
+    }
+    if ((mip ? hi : lo) != before) hint = {true, t_begin, t_end};
+    return go_on;
+  }
   template <typename Run>
   std::int64_t extremeBricksFirst(const IndexRay& ray, float j, int n, bool mip, const float& hi, const float& lo,
-                                  Run&& run) const {
+                                  ExtremeHint& hint, Run&& run) const {
     struct Span {
       float key;             // the brick's maximum (minus its minimum for MinIP): larger may change more
       float t_begin, t_end;  // where the ray enters and leaves it
@@ -401,25 +444,14 @@ class Marcher {
     Span spans[kMaxBricksPerRay];
     int count = 0, best = -1;  // best: the span with the largest key
     glm::vec3 first = ray.origin + (ray.t0 + j * step_) * ray.direction;
-    std::size_t brick = visitBrick(ray, first).index;
-    float t_begin = -std::numeric_limits<float>::infinity();
-    auto close = [&](float t_end) {  // the ray is in `brick` over [t_begin, t_end)
+    const bool listed = forEachBrickSpan(ray, first, [&](std::size_t brick, float t_begin, float t_end) {
       if (count == kMaxBricksPerRay) return false;
-      const float key = mip ? grid_.range[brick].y : -grid_.range[brick].x;
+      const float key = extremeKey(brick, mip);
       if (best < 0 || key > spans[best].key) best = count;
       spans[count++] = {key, t_begin, t_end};
-      t_begin = t_end;
       return true;
-    };
-    bool overflow = false;
-    nextBrickEntry(ray, first, [&](std::size_t next, float t_entry) {
-      overflow = !close(t_entry);
-      brick = next;
-      return overflow;
     });
-    if (overflow || !close(std::numeric_limits<float>::infinity())) return -1;
-    // The lattice samples in [t_begin, t_end): the first at or past each end.
-    auto firstAtOrPast = [&](float t) { return int(std::clamp(latticeIndexAtOrPast(ray, t, j), 0.0f, float(n))); };
+    if (!listed) return -1;
     // Takes the brick with the largest key first; then, in ray order, every stretch of
     // consecutive bricks that can still pass the running extreme, each stretch in runs of
     // up to kSimdRunMax samples (after the first brick, few bricks pass, and a stretch of
@@ -427,14 +459,7 @@ class Marcher {
     std::int64_t taken = 0;
     auto bar = [&] { return mip ? hi : -lo; };  // the key a brick must pass to change the result
     auto take = [&](float t_begin, float t_end) {  // false once the ray can stop
-      for (int k = firstAtOrPast(t_begin), last = firstAtOrPast(t_end); k < last;) {
-        int end = std::min(last, k + kSimdRunMax);
-        bool go_on = run(k, end);
-        taken += end - k;
-        if (!go_on) return false;
-        k = end;
-      }
-      return true;
+      return takeInterval(ray, j, n, mip, hi, lo, t_begin, t_end, hint, taken, run);
     };
     if (!(spans[best].key > bar())) return 0;
     if (!take(spans[best].t_begin, spans[best].t_end)) return taken;
@@ -450,6 +475,44 @@ class Marcher {
       if (!take(spans[i].t_begin, spans[last].t_end)) return taken;
       i = last + 1;
     }
+    return taken;
+  }
+
+  // MIP and MinIP after the first ray of a tile row: the samples of this ray in the interval
+  // where the previous ray's extreme was found come first (adjacent rays cross nearly the same
+  // bricks at nearly the same t, so they give nearly this ray's extreme), then, front to back in
+  // one walk, every stretch of consecutive bricks that can still pass it, less that interval.
+  // The same samples decide as in extremeBricksFirst, without its list of every brick the ray
+  // crosses (a third of a brain MIP frame was that walk), and the result is the same: every
+  // sample that can pass the extreme is taken, some twice at the interval's ends.
+  template <typename Run>
+  std::int64_t hintFirst(const IndexRay& ray, float j, int n, bool mip, const float& hi, const float& lo,
+                         ExtremeHint& hint, Run&& run) const {
+    const float infinity = std::numeric_limits<float>::infinity();
+    std::int64_t taken = 0;
+    const float guess_begin = hint.t_begin, guess_end = hint.t_end;
+    auto take = [&](float t_begin, float t_end) {  // false once the ray can stop
+      return takeInterval(ray, j, n, mip, hi, lo, t_begin, t_end, hint, taken, run);
+    };
+    if (!take(guess_begin, guess_end)) return taken;
+    auto takeOutsideGuess = [&](float t_begin, float t_end) {  // [t_begin, t_end) less the interval taken first
+      if (t_begin < guess_begin && !take(t_begin, std::min(t_end, guess_begin))) return false;
+      return !(t_end > guess_end) || take(std::max(t_begin, guess_end), t_end);
+    };
+    auto bar = [&] { return mip ? hi : -lo; };
+    const glm::vec3 first = ray.origin + (ray.t0 + j * step_) * ray.direction;
+    bool open = false;  // a stretch of bricks that can pass `stretch_bar`, from stretch_begin
+    float stretch_begin = 0.0f, stretch_bar = 0.0f;
+    const bool walked = forEachBrickSpan(ray, first, [&](std::size_t brick, float t_begin, float) {
+      const float key = extremeKey(brick, mip);
+      if (open && !(key > stretch_bar)) {
+        open = false;
+        if (!takeOutsideGuess(stretch_begin, t_begin)) return false;  // the ray can stop
+      }
+      if (!open && key > bar()) open = true, stretch_begin = t_begin, stretch_bar = bar();
+      return true;
+    });
+    if (walked && open) takeOutsideGuess(stretch_begin, infinity);
     return taken;
   }
 
@@ -564,7 +627,7 @@ class Marcher {
     return glm::vec4(acc);
   }
 
-  glm::vec4 reduce(const IndexRay& ray, float j, std::uint64_t& samples) const {
+  glm::vec4 reduce(const IndexRay& ray, float j, std::uint64_t& samples, ExtremeHint& hint) const {
     int n = sampleCount(ray, j);
     if (n == 0) return glm::vec4(0.0f);
     float lo = std::numeric_limits<float>::infinity(), hi = -lo;
@@ -607,7 +670,8 @@ class Marcher {
       }
       return true;
     };
-    std::int64_t ordered = leap ? extremeBricksFirst(ray, j, n, mip, hi, lo, run) : -1;
+    std::int64_t ordered = !leap ? -1 : hint.valid ? hintFirst(ray, j, n, mip, hi, lo, hint, run)
+                                                   : extremeBricksFirst(ray, j, n, mip, hi, lo, hint, run);
     std::uint64_t taken = ordered >= 0 ? std::uint64_t(ordered) : forEachKeptRun(ray, j, n, kSimdRunMax, leap, false, keep, run);
     samples += taken;
     // The mean of the finite samples (NaN, so transparent, when there is none).
