@@ -210,7 +210,7 @@ int runRender(const RenderOptions& opt) {
   checkImageBudget(scene);  // before the volume is read (and uploaded)
   Volume volume = loadVolume(scene.volume);
   // For gl the EGL context and the volume upload are made once and serve every frame.
-  SceneRenderer renderer(volume, parseRendererKind(opt.renderer), opt.threads);
+  SceneRenderer renderer(volume, parseRendererKind(opt.renderer), opt.threads, frames);
   const ResolvedCamera start = resolveCamera(scene, volume);
   const bool progress_bar = opt.turntable > 0 && ::isatty(STDERR_FILENO);
   const auto began = std::chrono::steady_clock::now();

@@ -903,8 +903,7 @@ Image renderCpu(CpuRenderer& renderer, const RenderParams& params, const Transfe
   // Without jitter every frame is the same picture: render it once.
   const int frames = params.march.y != 0.0f ? std::max(1, params.image.z) : 1;
   renderer.setTransferFunction(tf, params);
-  if (frames > 1 || renderer.pictures_ > 0) renderer.prepareForManyFrames();
-  ++renderer.pictures_;
+  if (frames > 1) renderer.prepareForManyFrames();
   Image image(params.image.x, params.image.y);
   RenderStats frame_stats;
   std::uint64_t samples = 0;

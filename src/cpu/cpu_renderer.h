@@ -50,9 +50,10 @@ class CpuRenderer {
                 RenderStats* stats = nullptr) const;
   // Builds what pays only over several frames: the y-pair copy of an 8-bit volume (yPairs,
   // twice the volume's memory; 18-25 ms on two cores for the brain's 35 M voxels, where a
-  // one-shot 512² frame takes 100-250 ms). The viewer and the benchmark call it once; renderCpu calls it for a picture of
-  // several progressive frames and from a kept renderer's second picture on. Until then the
-  // sampler reads the volume itself, with the same numbers.
+  // one-shot 512² frame takes 100-250 ms). Whoever renders several frames with one renderer
+  // says so here, once: the viewer, the benchmark, a turntable (SceneRenderer's pictures), and
+  // renderCpu for a picture of several progressive frames. Until then the sampler reads the
+  // volume itself, with the same numbers.
   void prepareForManyFrames();
 
  private:
@@ -62,10 +63,8 @@ class CpuRenderer {
   glm::ivec2 visible_cells_{0, -1};  // table cells of tf_step_ that can be visible (composite kernel)
   std::vector<std::uint8_t> occupied_;
   YPairCopy y_pairs_;  // of an 8-bit volume (prepareForManyFrames), for the vectorised sampler
-  CellMask cell_mask_;  // composite: the cells that can hold a value the TF shows
+  CellMask cell_mask_;  // composite and isosurface: the cells that can hold a value that shows
   glm::dvec2 cell_mask_values_{0.0};  // the interval of values it was built for
-  int pictures_ = 0;   // pictures renderCpu has rendered with this renderer
-  friend Image renderCpu(CpuRenderer&, const RenderParams&, const TransferTable&, int, RenderStats*);
 };
 
 // One whole picture: the mean of params' progressive frames (one frame without jitter).

@@ -22,13 +22,14 @@ struct SceneRenderer::Gl {
   GlRenderer renderer;
 };
 
-SceneRenderer::SceneRenderer(const Volume& volume, RendererKind kind, int threads)
+SceneRenderer::SceneRenderer(const Volume& volume, RendererKind kind, int threads, int pictures)
     : volume_(volume), kind_(kind), threads_(threads) {
   if (kind_ == RendererKind::gl) {
     gl_ = std::make_unique<Gl>();
     gl_->renderer.setVolume(volume_);
   } else {
     cpu_.emplace(volume_);
+    if (pictures > 1) cpu_->prepareForManyFrames();
   }
 }
 

@@ -24,8 +24,10 @@ class SceneRenderer {
  public:
   // `volume` must outlive the renderer. For gl a headless EGL context is made once, here,
   // and the volume uploaded once; successive renders (a turntable) reuse both. For cpu one
-  // CpuRenderer serves every render, so its brick grid is built once.
-  SceneRenderer(const Volume& volume, RendererKind kind, int threads = 0);
+  // CpuRenderer serves every render, so its brick grid is built once; `pictures`: how many
+  // renders will follow (a turntable's frames), and with more than one it is prepared for
+  // many frames (CpuRenderer::prepareForManyFrames).
+  SceneRenderer(const Volume& volume, RendererKind kind, int threads = 0, int pictures = 1);
   ~SceneRenderer();
   SceneRenderer(const SceneRenderer&) = delete;
   SceneRenderer& operator=(const SceneRenderer&) = delete;
