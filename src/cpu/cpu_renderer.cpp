@@ -714,11 +714,16 @@ class Marcher {
     int count = 0;
     auto finish = [&] {
       if (count == 0) return;
-      // Padding up to whole vectors: copies of the first hit.
+      // The rays one component an array, as the kernels read them, padded up to whole
+      // vectors with copies of the first hit.
       const int padded = (count + kSimdBatchMultiple - 1) / kSimdBatchMultiple * kSimdBatchMultiple;
-      for (int i = count; i < padded; ++i)
-        ox[i] = ox[0], oy[i] = oy[0], oz[i] = oz[0], dx[i] = dx[0], dy[i] = dy[0], dz[i] = dz[0],
-        t_below[i] = t_below[0], t_above[i] = t_above[0];
+      for (int i = 0; i < padded; ++i) {
+        const int from = i < count ? i : 0;
+        const IndexRay& ray = hits[from].ray;
+        ox[i] = ray.origin.x, oy[i] = ray.origin.y, oz[i] = ray.origin.z;
+        dx[i] = ray.direction.x, dy[i] = ray.direction.y, dz[i] = ray.direction.z;
+        t_below[i] = t_below[from], t_above[i] = t_above[from];
+      }
       // A ray that starts inside has t_below = t_above = t0, which bisection keeps.
       bisectCrossings(simd_volume_, {ox, oy, oz, dx, dy, dz}, padded, t_below, t_above, p_.march.w, kBisectionSteps, t_hit);
       if (shading_) {
@@ -743,8 +748,6 @@ class Marcher {
           const float j = p_.march.y != 0.0f ? jitterOffset(noise_, x, y, frame) : 0.5f;
           if (isosurfaceSearch(ray, j, samples, t_below[count], t_above[count])) {
             hits[count] = {x, y, ray};
-            ox[count] = ray.origin.x, oy[count] = ray.origin.y, oz[count] = ray.origin.z;
-            dx[count] = ray.direction.x, dy[count] = ray.direction.y, dz[count] = ray.direction.z;
             if (++count == kBatch) finish();
             continue;
           }
