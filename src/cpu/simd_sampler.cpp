@@ -164,7 +164,8 @@ struct Lattice {
   // arithmetic, in the same order, as VoxelSampler::trilinear.
   VF Trilinear(VF px, VF py, VF pz) const { return Trilinear(CellAt(px, py, pz)); }
   VF Trilinear(const Cell& cell) const {
-    const auto fx = cell.fx, fy = cell.fy, fz = cell.fz, b = cell.b;
+    const auto fx = cell.fx, fy = cell.fy, fz = cell.fz;
+    const auto b = cell.b;
     if (y_pairs) {  // the cell's two faces, one word each
       const auto face0 = PairWord(b), face1 = PairWord(hn::Add(b, oz));
       return Lerp(Lerp(PairRow(face0, 0, fx), PairRow(face0, 1, fx), fy), Lerp(PairRow(face1, 0, fx), PairRow(face1, 1, fx), fy), fz);
