@@ -226,6 +226,20 @@ TEST(Simd, CompositeKernelMatchesTheScalarMarcher) {
 
 namespace {
 
+// One picture from a fresh renderer prepared for many frames (the y-pair copy of an 8-bit
+// volume).
+Image renderPrepared(const Volume& v, const RenderParams& params, const TransferTable& table) {
+  CpuRenderer renderer(v);
+  renderer.prepareForManyFrames();
+  return renderCpu(renderer, params, table);
+}
+// Pixels that are not the black background.
+int litPixels(const Image& image) {
+  int lit = 0;
+  for (const glm::vec4& p : image.pixels) lit += p.r + p.g + p.b > 0.05f;
+  return lit;
+}
+
 // The y-pair copy of an 8-bit volume must give every kernel exactly the numbers the volume
 // gives: the same voxels, lerped in the same order.
 void yPairsMatchTheVolume(std::array<std::int64_t, 3> dims) {
@@ -311,13 +325,8 @@ TEST(Simd, ARendererPreparedForManyFramesGivesTheSamePicture) {
     const RenderParams params = makeRenderParams(s, fast);
     const TransferTable table = bakeTransferFunction(s.tf, fast.range);
     const Image plain = renderCpu(fast, params, table);
-    CpuRenderer prepared(fast);
-    prepared.prepareForManyFrames();
-    const Image paired = renderCpu(prepared, params, table);
-    EXPECT_TRUE(plain.pixels == paired.pixels) << "mode " << int(mode);
-    int shown = 0;
-    for (const glm::vec4& p : plain.pixels) shown += p.a > 0.1f;
-    EXPECT_GT(shown, 200) << "mode " << int(mode) << " must show the volume";
+    EXPECT_TRUE(plain.pixels == renderPrepared(fast, params, table).pixels) << "mode " << int(mode);
+    EXPECT_GT(litPixels(plain), 200) << "mode " << int(mode) << " must show the volume";
   }
 }
 
@@ -364,12 +373,13 @@ void cellMaskMatchesTheCorners(std::array<std::int64_t, 3> dims, std::mt19937& r
   }
 }
 
-// A smooth 8-bit field (sparse above the middle of its range), its cell mask for the values at
-// or above `level`, and random rays: the kernels give the same numbers with the mask as
-// without, from the volume and from its y-pair copy.
-void cellMaskChangesNoKernelResult(std::array<std::int64_t, 3> dims) {
+// A smooth field (sparse above the middle of its range), its cell mask for the values at or
+// above `level`, and random rays: the kernels give the same numbers with the mask as
+// without, from the volume and (8-bit) from its y-pair copy.
+template <typename T>
+void cellMaskChangesNoKernelResult(std::array<std::int64_t, 3> dims, double amplitude) {
   Volume v, unused;
-  ASSERT_NO_FATAL_FAILURE((kernelAndScalarPair<std::uint8_t, std::int32_t>(dims, 255.0, v, unused)));
+  ASSERT_NO_FATAL_FAILURE((kernelAndScalarPair<T, std::int32_t>(dims, amplitude, v, unused)));
   const YPairCopy pairs = yPairs(v);
   const float level = float(v.range[0] + 0.7 * (v.range[1] - v.range[0]));
   const CellMask mask = cellMask(v, level, std::numeric_limits<double>::infinity());
@@ -430,7 +440,8 @@ TEST(Simd, CellMaskBitsAreTheirCellsCornerRanges) {
     SCOPED_TRACE(target);
     std::mt19937 rng(3);
     for (std::array<std::int64_t, 3> dims : std::vector<std::array<std::int64_t, 3>>{
-             {37, 11, 9}, {64, 8, 8}, {230, 40, 17}, {5, 1, 3}, {1, 7, 6}, {9, 3, 1}, {1, 1, 1}}) {
+             {37, 11, 9}, {64, 8, 8}, {230, 40, 17}, {5, 1, 3}, {1, 7, 6}, {9, 3, 1}, {1, 1, 1},
+             {100, 656, 2}}) {  // the last: a piece of 65536 voxels ends inside a plane's last row
       cellMaskMatchesTheCorners<std::uint8_t>(dims, rng);
       cellMaskMatchesTheCorners<std::uint16_t>(dims, rng);
       cellMaskMatchesTheCorners<std::int16_t>(dims, rng);
@@ -444,10 +455,31 @@ TEST(Simd, CellMaskBitsAreTheirCellsCornerRanges) {
 TEST(Simd, TheCellMaskChangesNoKernelResult) {
   forEachSimdTarget([](const char* target) {
     SCOPED_TRACE(target);
-    cellMaskChangesNoKernelResult({23, 19, 17});
-    cellMaskChangesNoKernelResult({40, 9, 30});
+    cellMaskChangesNoKernelResult<std::uint8_t>({23, 19, 17}, 255.0);
+    cellMaskChangesNoKernelResult<std::uint8_t>({40, 9, 30}, 255.0);
+    cellMaskChangesNoKernelResult<std::uint16_t>({23, 19, 17}, 4000.0);
+    cellMaskChangesNoKernelResult<std::int16_t>({40, 9, 30}, -3000.0);
   });
 }
+
+namespace {
+
+// A 16-bit box of value 990 with a sphere of 2000 beside it, in 0: the box's value lies in the
+// first visible cell of the TFs below.
+Volume plateauVolume() {
+  Volume v = makeVolume({34, 30, 26}, ScalarType::u16);
+  for (int k = 0; k < 26; ++k)
+    for (int j = 0; j < 30; ++j)
+      for (int i = 0; i < 34; ++i) {
+        const bool in_box = i >= 6 && i < 20 && j >= 5 && j < 24 && k >= 4 && k < 21;
+        const double r = std::sqrt((i - 24.0) * (i - 24.0) + (j - 16.0) * (j - 16.0) + (k - 14.0) * (k - 14.0));
+        v.voxels<std::uint16_t>()[(k * 30 + j) * 34 + i] = r < 6.0 ? 2000 : in_box ? 990 : 0;
+      }
+  computeRange(v);
+  return v;
+}
+
+}  // namespace
 
 // Through the renderer: with empty-space skipping (which brings the cell mask for composite and
 // isosurface with 8- and 16-bit voxels) the picture is the one taken without, to a rounding. A
@@ -456,15 +488,7 @@ TEST(Simd, TheCellMaskChangesNoKernelResult) {
 TEST(Simd, TheCellMaskChangesNoPicture) {
   Volume smooth, unused;
   ASSERT_NO_FATAL_FAILURE((kernelAndScalarPair<std::uint8_t, std::int32_t>({34, 30, 26}, 255.0, smooth, unused)));
-  Volume plateau = makeVolume({34, 30, 26}, ScalarType::u16);
-  for (int k = 0; k < 26; ++k)
-    for (int j = 0; j < 30; ++j)
-      for (int i = 0; i < 34; ++i) {
-        const bool in_box = i >= 6 && i < 20 && j >= 5 && j < 24 && k >= 4 && k < 21;
-        const double r = std::sqrt((i - 24.0) * (i - 24.0) + (j - 16.0) * (j - 16.0) + (k - 14.0) * (k - 14.0));
-        plateau.voxels<std::uint16_t>()[(k * 30 + j) * 34 + i] = r < 6.0 ? 2000 : in_box ? 990 : 0;
-      }
-  computeRange(plateau);
+  const Volume plateau = plateauVolume();
   struct Case {
     const Volume* volume;
     RenderMode mode;
@@ -504,9 +528,34 @@ TEST(Simd, TheCellMaskChangesNoPicture) {
       for (std::size_t i = 0; i < a.pixels.size(); ++i)
         for (int ch = 0; ch < 4; ++ch) largest = std::max(largest, std::abs(a.pixels[i][ch] - b.pixels[i][ch]));
       EXPECT_LT(largest, 1e-5f);
-      int shown = 0;
-      for (const glm::vec4& p : a.pixels) shown += p.a > 0.05f;
-      EXPECT_GT(shown, 150) << "the volume must show";
+      EXPECT_GT(litPixels(a), 150) << "the volume must show";
     }
   }
+}
+
+// One renderer kept while the TF moves (the viewer's case): the cell mask is built again when
+// the interval of visible values changes, so each picture is that of a fresh renderer. Going
+// from a TF that hides the plateau to one that shows it would lose the plateau with a stale
+// mask.
+TEST(Simd, AKeptRendererFollowsTheTransferFunctionsVisibleValues) {
+  const Volume v = plateauVolume();
+  Scene s = smallView({70.0, -50.0, 45.0}, {17.0, 15.0, 13.0}, 0.4);
+  s.tf.range = glm::dvec2(0.0, 2550.0);
+  CpuRenderer kept(v);
+  kept.prepareForManyFrames();
+  const std::vector<std::vector<glm::dvec2>> tfs = {
+      {{0.0, 0.0}, {1500.0, 0.0}, {1600.0, 0.3}, {2550.0, 0.3}},   // the sphere only
+      {{0.0, 0.0}, {900.0, 0.0}, {1000.0, 0.3}, {2550.0, 0.3}},    // plateau and sphere
+      {{0.0, 0.0}, {1500.0, 0.0}, {1600.0, 0.3}, {2550.0, 0.3}}};  // the sphere only again
+  int shown[3] = {0, 0, 0};
+  for (int t = 0; t < 3; ++t) {
+    s.tf.opacity_points = tfs[std::size_t(t)];
+    const RenderParams params = makeRenderParams(s, v);
+    const TransferTable table = bakeTransferFunction(s.tf, v.range);
+    const Image a = renderCpu(kept, params, table);
+    EXPECT_TRUE(a.pixels == renderPrepared(v, params, table).pixels) << "TF " << t;
+    shown[t] = litPixels(a);
+  }
+  EXPECT_GT(shown[1], shown[0] + 100) << "the plateau must show under the second TF and not the first";
+  EXPECT_EQ(shown[0], shown[2]);
 }

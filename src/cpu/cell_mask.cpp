@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <type_traits>
 
@@ -44,8 +45,8 @@ struct CellRanges {
 };
 
 // Bits [begin, end) of the mask (begin a multiple of 8; end too, or the voxel count). Inner
-// cells a vector at a time, their eight corners as eight unaligned loads (the corners of
-// consecutive cells are consecutive voxels); then the cells whose upper corners clamp (x =
+// cells a vector at a time (64 for 8-bit voxels on AVX-512), their eight corners as eight
+// unaligned loads (the corners of consecutive cells are consecutive voxels); then the cells whose upper corners clamp (x =
 // nx - 1, y = ny - 1, z = nz - 1), which the vectors got wrong, and the rest, one at a time.
 template <typename T>
 void MaskBitsOf(const CellRanges<T>& r, std::int64_t begin, std::int64_t end, std::uint8_t* HWY_RESTRICT bits) {
@@ -80,7 +81,11 @@ void MaskBitsOf(const CellRanges<T>& r, std::int64_t begin, std::int64_t end, st
         lo = hn::Min(lo, hn::Min(a, b));
         hi = hn::Max(hi, hn::Max(a, b));
       }
-      hn::StoreMaskBits(d, hn::Not(hn::Or(hn::Gt(lo, high), hn::Lt(hi, low))), bits + (i >> 3));
+      // StoreMaskBits may write 8 bytes, more than a vector's lanes / 8 near a piece's end
+      // (another thread's bytes): it writes a local word, and only the vector's bytes go out.
+      std::uint64_t word = 0;
+      hn::StoreMaskBits(d, hn::Not(hn::Or(hn::Gt(lo, high), hn::Lt(hi, low))), reinterpret_cast<std::uint8_t*>(&word));
+      std::memcpy(bits + (i >> 3), &word, std::size_t(lanes / 8));
     }
     // The border cells among [begin, i), which the vectors got wrong: the last of every row,
     // and every cell of a plane's last row (the last plane lies past vector_end).

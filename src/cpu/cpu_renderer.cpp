@@ -188,7 +188,7 @@ class Marcher {
   // Where the previous ray of a tile row found its MIP (MinIP) extreme, for the next one.
   struct ExtremeHint {
     bool valid = false;
-    float t_begin = 0.0f, t_end = 0.0f;  // the run that last raised (lowered) the extreme
+    float t_begin = 0.0f, t_end = 0.0f;  // the t of the run of samples that last raised (lowered) it
   };
   glm::vec4 pixel(int x, int y, int frame, std::uint64_t& samples, ExtremeHint& hint) const {
     IndexRay ray = makeIndexRay(p_, x, y);
@@ -417,21 +417,22 @@ class Marcher {
   // A brick's maximum for MIP, minus its minimum for MinIP: larger may change the result more.
   float extremeKey(std::size_t brick, bool mip) const { return mip ? grid_.range[brick].y : -grid_.range[brick].x; }
   // The lattice samples of [t_begin, t_end) in runs of up to kSimdRunMax samples (run(k, end)
-  // until it returns false, which take returns then); adds them to *taken, and keeps the
-  // interval in `hint` when it moved the extreme.
+  // until it returns false, which take returns then); adds them to *taken, and keeps in `hint`
+  // the t of the last run that moved the extreme (from its first sample to the one after it).
   template <typename Run>
   bool takeInterval(const IndexRay& ray, float j, int n, bool mip, const float& hi, const float& lo, float t_begin,
                     float t_end, ExtremeHint& hint, std::int64_t& taken, Run& run) const {
     auto firstAtOrPast = [&](float t) { return int(std::clamp(latticeIndexAtOrPast(ray, t, j), 0.0f, float(n))); };
-    const float before = mip ? hi : lo;
+    auto sampleT = [&](int k) { return ray.t0 + (float(k) + j) * step_; };
     bool go_on = true;
     for (int k = firstAtOrPast(t_begin), last = firstAtOrPast(t_end); go_on && k < last;) {
       int end = std::min(last, k + kSimdRunMax);
+      const float before = mip ? hi : lo;
       go_on = run(k, end);
+      if ((mip ? hi : lo) != before) hint = {true, sampleT(k), sampleT(end)};
       taken += end - k;
       k = end;
     }
-    if ((mip ? hi : lo) != before) hint = {true, t_begin, t_end};
     return go_on;
   }
   template <typename Run>
@@ -484,7 +485,7 @@ class Marcher {
   // one walk, every stretch of consecutive bricks that can still pass it, less that interval.
   // The same samples decide as in extremeBricksFirst, without its list of every brick the ray
   // crosses (a third of a brain MIP frame was that walk), and the result is the same: every
-  // sample that can pass the extreme is taken, some twice at the interval's ends.
+  // sample that can pass the extreme is taken (once: the pieces share no sample).
   template <typename Run>
   std::int64_t hintFirst(const IndexRay& ray, float j, int n, bool mip, const float& hi, const float& lo,
                          ExtremeHint& hint, Run&& run) const {
@@ -851,7 +852,7 @@ void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParam
   // above the iso value. Built again only when that interval changes (not for a new colour).
   const int mode = params.mode.x;
   if (params.mode.w != 0 && (mode == kModeComposite || mode == kModeIsosurface) && params.mode.y != kInterpNearest &&
-      cellMaskSupports(volume_)) {
+      cellMaskSupports(volume_) && simdSupports(volume_)) {  // only the vectorised kernels read it
     const glm::dvec2 values = mode == kModeComposite ? visibleValues(tf_step_, visible_cells_) : atOrAbove(params.march.w);
     if (cell_mask_.empty() || values != cell_mask_values_) cell_mask_ = cellMask(volume_, values.x, values.y);
     cell_mask_values_ = values;

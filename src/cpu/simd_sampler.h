@@ -102,8 +102,9 @@ struct SimdComposite {
   float ambient = 0.0f, diffuse = 0.0f, specular = 0.0f, shininess = 0.0f;
   float world_origin[3] = {}, world_direction[3] = {};  // the ray, for the light vectors
   // Optional: the cell mask (cpu/cell_mask.h) of the values the TF can show. A vector of
-  // samples whose cells all have bit 0 is transparent, and is left out before it is
-  // interpolated; null: every vector is interpolated.
+  // samples whose cells all have bit 0 is transparent: after a transparent vector the next is
+  // tested against the mask, and left out before it is interpolated where it fails. Null:
+  // every vector is interpolated.
   const std::uint8_t* cell_mask = nullptr;
 };
 
