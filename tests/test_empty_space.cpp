@@ -119,8 +119,7 @@ TEST(EmptySpace, OccupancyFollowsTheTransferFunction) {
 // MIP and MinIP take a ray's bricks brightest first (darkest first for MinIP). The result
 // must be exactly that of taking every sample, and on a ramp that rises along the rays,
 // where front to back every brick can still raise the maximum (a falling one for MinIP), only about one brick's
-// samples may be taken. The long volume (525 bricks along x) sends its rays past the
-// 512 bricks the ordered walk holds, into the front-to-back walk.
+// samples may be taken. The long volume (525 bricks along x) has rays of hundreds of bricks.
 TEST(EmptySpace, MipTakesTheBrightestBrickFirstWithTheSameResult) {
   std::mt19937 rng(11);
   std::uniform_real_distribution<float> noise(0.0f, 4.0f);

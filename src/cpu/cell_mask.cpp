@@ -155,9 +155,11 @@ CellMask cellMask(const Volume& volume, double lo, double hi) {
   std::fill_n(mask.bytes.get() + mask.byte_count - 4, 4, std::uint8_t(0));
   if (count % 8) mask.bytes[count / 8] = 0;  // the bits past the last voxel
   // No value of the voxel type lies in [lo, hi]: no cell meets it.
-  const double lowest = volume.type == ScalarType::u8 ? 0.0 : volume.type == ScalarType::u16 ? 0.0 : -32768.0;
-  const double highest = volume.type == ScalarType::u8 ? 255.0 : volume.type == ScalarType::u16 ? 65535.0 : 32767.0;
-  if (!(lo <= hi) || lo > highest || hi < lowest) {
+  const glm::dvec2 type_range = visitScalarType(volume.type, [](auto tag) {
+    using T = decltype(tag);
+    return glm::dvec2(double(std::numeric_limits<T>::lowest()), double(std::numeric_limits<T>::max()));
+  });
+  if (!(lo <= hi) || lo > type_range.y || hi < type_range.x) {
     std::fill_n(mask.bytes.get(), mask.byte_count, std::uint8_t(0));
     return mask;
   }

@@ -179,8 +179,8 @@ class Marcher {
       simd_terms_.diffuse = p.shadingTerms.y;
       simd_terms_.specular = p.shadingTerms.z;
       simd_terms_.shininess = p.shadingTerms.w;
-      cell_mask_ = cell_mask.empty() ? nullptr : cell_mask.data();
-      simd_terms_.cell_mask = p.mode.x == kModeComposite ? cell_mask_ : nullptr;
+      cell_mask_ = cell_mask.empty() ? nullptr : cell_mask.data();  // built for this mode (setTransferFunction)
+      simd_terms_.cell_mask = cell_mask_;
     }
   }
 
@@ -225,24 +225,11 @@ class Marcher {
 
   [[gnu::always_inline]] float value(glm::vec3 p) const { return sampler_.sample(p, nearest_); }
 
-  // Empty-space skipping is decided once per brick a ray enters (core/empty_space.h):
-  // the brick holding sample k's position, and the t at which the ray leaves it.
-  struct BrickVisit {
-    std::size_t index;
-    float t_exit;
-  };
-  [[gnu::always_inline]] BrickVisit visitBrick(const IndexRay& ray, glm::vec3 pos) const {
+  // Empty-space skipping is decided once per brick a ray enters (core/empty_space.h): the
+  // brick holding a position.
+  [[gnu::always_inline]] std::size_t brickAt(glm::vec3 pos) const {
     glm::vec3 c = sampler_.clampToCentres(pos);
-    glm::ivec3 b(int(c.x) >> kBrickShift, int(c.y) >> kBrickShift, int(c.z) >> kBrickShift);
-    float t_exit = std::numeric_limits<float>::infinity();
-    for (int a = 0; a < 3; ++a) {
-      float d = ray.direction[a];
-      if (d > 0.0f)
-        t_exit = std::min(t_exit, (float((b[a] + 1) << kBrickShift) - ray.origin[a]) * ray.inverse_direction[a]);
-      else if (d < 0.0f)
-        t_exit = std::min(t_exit, (float(b[a] << kBrickShift) - ray.origin[a]) * ray.inverse_direction[a]);
-    }
-    return {grid_.index(b), t_exit};
+    return grid_.index({int(c.x) >> kBrickShift, int(c.y) >> kBrickShift, int(c.z) >> kBrickShift});
   }
   // The lattice index of the first sample t0 + (k + j)·Δ at or past t (as a float: it may
   // be negative or huge). Every walk below derives its sample indices from this one rule.
@@ -322,39 +309,32 @@ class Marcher {
     }
   }
 
-  // Empty-space skipping over the ray's lattice t0 + (k + j)·Δ < t1, for every mode: calls
-  // visit(k, end) for runs [k, end) of at most `longest` samples, in order, until visit
-  // returns false (having set `end` past the last sample it took). With `skip`, the brick
-  // holding a run's first sample is checked once: where keep(brick index) fails, the DDA
-  // walks on to the next brick that keep accepts. Where keep depends on the brick alone
-  // (`fixed_keep`: composite, accumulate, isosurface), a run goes on through the bricks
-  // after it up to the entry of the first one keep rejects, found by the same DDA; that
-  // takes the samples that checking each brick would take, plus at most boundary samples
-  // in a rejected brick's apron, which are transparent. Otherwise (MIP, whose keep
-  // changes with the running maximum) a run never crosses the exit of the brick it
-  // started in. Returns the number of samples taken.
+  // Empty-space skipping over the ray's lattice t0 + (k + j)·Δ < t1 (composite, accumulate,
+  // isosurface; MIP, MinIP and average without skipping): calls visit(k, end) for runs [k, end)
+  // of at most `longest` samples, in order, until visit returns false (having set `end` past the
+  // last sample it took). With `skip`, the brick holding a run's first sample is checked once:
+  // where keep(brick index) fails, the DDA walks on to the next brick that keep accepts; else the
+  // run goes on through the bricks after it up to the entry of the first one keep rejects, found
+  // by the same DDA. That takes the samples that checking each brick would take, plus at most
+  // boundary samples in a rejected brick's apron, which are transparent. Returns the number of
+  // samples taken.
   template <typename Keep, typename Visit>
   [[gnu::always_inline]] std::uint64_t forEachKeptRun(const IndexRay& ray, float j, int n, int longest, bool skip,
-                                                       bool fixed_keep, Keep&& keep, Visit&& visit) const {
+                                                       Keep&& keep, Visit&& visit) const {
     float brick_end = skip ? -1.0f : std::numeric_limits<float>::infinity();
     std::uint64_t taken = 0;
     for (int k = 0; k < n;) {
       float t = ray.t0 + (float(k) + j) * step_;
       if (t >= brick_end) {
         glm::vec3 pos = ray.origin + t * ray.direction;
-        BrickVisit brick = visitBrick(ray, pos);
-        if (!keep(brick.index)) {
+        if (!keep(brickAt(pos))) {
           k = firstSampleAfter(ray, nextBrickEntry(ray, pos, [&](std::size_t b, float) { return keep(b); }), k, j);
           continue;
         }
-        if (fixed_keep) {
-          // The walk goes no further than this run can reach: an isosurface or an opaque
-          // composite ray usually ends within it, and the next run walks on from there.
-          const float t_reach = ray.t0 + (float(k + longest) + j) * step_;
-          brick_end = nextBrickEntry(ray, pos, [&](std::size_t b, float t_entry) { return t_entry >= t_reach || !keep(b); });
-        } else {
-          brick_end = brick.t_exit;
-        }
+        // The walk goes no further than this run can reach: an isosurface or an opaque
+        // composite ray usually ends within it, and the next run walks on from there.
+        const float t_reach = ray.t0 + (float(k + longest) + j) * step_;
+        brick_end = nextBrickEntry(ray, pos, [&](std::size_t b, float t_entry) { return t_entry >= t_reach || !keep(b); });
       }
       int end = runEnd(ray, k, n, longest, brick_end, j);
       bool go_on = visit(k, end);
@@ -371,7 +351,7 @@ class Marcher {
   template <typename Visit>
   [[gnu::always_inline]] std::uint64_t forEachKeptSample(const IndexRay& ray, float j, int n, Visit&& visit) const {
     auto keep = [this](std::size_t b) { return occupied(b); };
-    return forEachKeptRun(ray, j, n, n, skipping_, true, keep, [&](int k, int& end) {
+    return forEachKeptRun(ray, j, n, n, skipping_, keep, [&](int k, int& end) {
       for (int i = k; i < end; ++i) {
         float t = ray.t0 + (float(i) + j) * step_;
         if (!visit(i, t, ray.origin + t * ray.direction)) {
@@ -383,28 +363,36 @@ class Marcher {
     });
   }
 
-  // The first ray of a tile row (hintFirst takes the others, from where this one found its
-  // extreme). MIP and MinIP take the brick along a ray with the most extreme range first, the highest
-  // maximum (for MinIP the lowest minimum), then the others front to back. The maximum of a
-  // set of samples does not depend on the order they are taken in, so the result is the
-  // same; but once the brightest brick is taken the running maximum is close to the ray's
-  // final one, and every brick whose maximum cannot pass it is left out without a sample.
-  // Front to back from the start, the maximum grows slowly and most bricks before the
-  // brightest are sampled. After the first brick, taking the rest in key order as well took
-  // fewer samples (23.4 M against 33.9 M, chest) but cost more time (one call and one scan of
-  // the list per brick); in ray order, consecutive bricks that can pass are one run. The
-  // samples of the lattice are shared out between the bricks by the t where the DDA enters
-  // each; a sample that rounding gives to a neighbour lies within the brick's one-voxel
-  // apron, which its range covers. Calls run(k, end) for runs of at most kSimdRunMax samples
-  // until it returns false; returns the samples taken, or -1 (nothing taken) when the ray
-  // crosses more than kMaxBricksPerRay bricks.
-  static constexpr int kMaxBricksPerRay = 512;  // 6 KB on the stack: no allocation per ray
+  // MIP and MinIP with skipping. The maximum of a set of samples does not depend on the order
+  // they are taken in, so a ray may take first the samples likely to hold its maximum (for
+  // MinIP its minimum), then every brick that can still pass it, and the result is the same.
+  // Front to back from the start, the maximum grows slowly and most bricks before the brightest
+  // are sampled.
+  //
+  // Where to start: after the first ray of a tile row, the t interval of the run of samples (up
+  // to 64) that last raised the previous ray's extreme (ExtremeHint): neighbouring rays cross
+  // nearly the same bricks at nearly the same t. The first ray of a row starts with its brick of
+  // the highest maximum (the lowest minimum), found by one walk over its bricks.
+  //
+  // Then, front to back in one walk, every stretch of consecutive bricks that can still pass the
+  // extreme as it was when the stretch began, less the interval taken first, each stretch one
+  // call per up to kSimdRunMax samples (after the first interval few bricks pass, and a stretch
+  // is one call instead of one per brick). The samples of the lattice are shared out between
+  // the bricks by the t where the DDA enters each; a sample that rounding gives to a neighbour
+  // lies within the brick's one-voxel apron, which its range covers. Every sample that can pass
+  // the extreme is taken, once (the pieces share no sample). Calls run(k, end) until it returns
+  // false; returns the samples taken.
+  //
+  // Measured: taking the brightest brick first instead of front to back, chest 39.9 M → 23.4 M
+  // samples; starting from the neighbour's interval instead of listing every brick of every ray
+  // (a third of a brain MIP frame), chest MIP −23 %, brain MIP −19 % (docs/RENDERING.md).
+  //
   // Calls visit(brick, t_begin, t_end) for the bricks the ray crosses, front to back from the
   // one holding `first` (the first from t = -infinity, the last to +infinity), until visit
   // returns false; returns whether every brick was visited.
   template <typename Visit>
   bool forEachBrickSpan(const IndexRay& ray, glm::vec3 first, Visit&& visit) const {
-    std::size_t brick = visitBrick(ray, first).index;
+    std::size_t brick = brickAt(first);
     float t_begin = -std::numeric_limits<float>::infinity();
     bool stopped = false;
     nextBrickEntry(ray, first, [&](std::size_t next, float t_entry) {
@@ -416,6 +404,18 @@ class Marcher {
   }
   // A brick's maximum for MIP, minus its minimum for MinIP: larger may change the result more.
   float extremeKey(std::size_t brick, bool mip) const { return mip ? grid_.range[brick].y : -grid_.range[brick].x; }
+  // The interval of the ray's brick with the largest key (the first of equal ones); invalid
+  // where no brick has a finite value.
+  ExtremeHint brightestBrick(const IndexRay& ray, glm::vec3 first, bool mip) const {
+    ExtremeHint best;
+    float best_key = -std::numeric_limits<float>::infinity();
+    forEachBrickSpan(ray, first, [&](std::size_t brick, float t_begin, float t_end) {
+      const float key = extremeKey(brick, mip);
+      if (key > best_key) best_key = key, best = {true, t_begin, t_end};
+      return true;
+    });
+    return best;
+  }
   // The lattice samples of [t_begin, t_end) in runs of up to kSimdRunMax samples (run(k, end)
   // until it returns false, which take returns then); adds them to *taken, and keeps in `hint`
   // the t of the last run that moved the extreme (from its first sample to the one after it).
@@ -436,60 +436,12 @@ class Marcher {
     return go_on;
   }
   template <typename Run>
-  std::int64_t extremeBricksFirst(const IndexRay& ray, float j, int n, bool mip, const float& hi, const float& lo,
-                                  ExtremeHint& hint, Run&& run) const {
-    struct Span {
-      float key;             // the brick's maximum (minus its minimum for MinIP): larger may change more
-      float t_begin, t_end;  // where the ray enters and leaves it
-    };
-    Span spans[kMaxBricksPerRay];
-    int count = 0, best = -1;  // best: the span with the largest key
-    glm::vec3 first = ray.origin + (ray.t0 + j * step_) * ray.direction;
-    const bool listed = forEachBrickSpan(ray, first, [&](std::size_t brick, float t_begin, float t_end) {
-      if (count == kMaxBricksPerRay) return false;
-      const float key = extremeKey(brick, mip);
-      if (best < 0 || key > spans[best].key) best = count;
-      spans[count++] = {key, t_begin, t_end};
-      return true;
-    });
-    if (!listed) return -1;
-    // Takes the brick with the largest key first; then, in ray order, every stretch of
-    // consecutive bricks that can still pass the running extreme, each stretch in runs of
-    // up to kSimdRunMax samples (after the first brick, few bricks pass, and a stretch of
-    // them is one call instead of one per brick).
-    std::int64_t taken = 0;
-    auto bar = [&] { return mip ? hi : -lo; };  // the key a brick must pass to change the result
-    auto take = [&](float t_begin, float t_end) {  // false once the ray can stop
-      return takeInterval(ray, j, n, mip, hi, lo, t_begin, t_end, hint, taken, run);
-    };
-    if (!(spans[best].key > bar())) return 0;
-    if (!take(spans[best].t_begin, spans[best].t_end)) return taken;
-    spans[best].key = -std::numeric_limits<float>::infinity();
-    for (int i = 0; i < count;) {
-      const float passing = bar();
-      if (!(spans[i].key > passing)) {
-        ++i;
-        continue;
-      }
-      int last = i;
-      while (last + 1 < count && spans[last + 1].key > passing) ++last;
-      if (!take(spans[i].t_begin, spans[last].t_end)) return taken;
-      i = last + 1;
-    }
-    return taken;
-  }
-
-  // MIP and MinIP after the first ray of a tile row: the samples of this ray in the interval
-  // where the previous ray's extreme was found come first (adjacent rays cross nearly the same
-  // bricks at nearly the same t, so they give nearly this ray's extreme), then, front to back in
-  // one walk, every stretch of consecutive bricks that can still pass it, less that interval.
-  // The same samples decide as in extremeBricksFirst, without its list of every brick the ray
-  // crosses (a third of a brain MIP frame was that walk), and the result is the same: every
-  // sample that can pass the extreme is taken (once: the pieces share no sample).
-  template <typename Run>
-  std::int64_t hintFirst(const IndexRay& ray, float j, int n, bool mip, const float& hi, const float& lo,
-                         ExtremeHint& hint, Run&& run) const {
+  std::int64_t extremeFirst(const IndexRay& ray, float j, int n, bool mip, const float& hi, const float& lo,
+                            ExtremeHint& hint, Run&& run) const {
     const float infinity = std::numeric_limits<float>::infinity();
+    const glm::vec3 first = ray.origin + (ray.t0 + j * step_) * ray.direction;
+    if (!hint.valid) hint = brightestBrick(ray, first, mip);
+    if (!hint.valid) return 0;  // no finite value on the ray
     std::int64_t taken = 0;
     const float guess_begin = hint.t_begin, guess_end = hint.t_end;
     auto take = [&](float t_begin, float t_end) {  // false once the ray can stop
@@ -500,8 +452,7 @@ class Marcher {
       if (t_begin < guess_begin && !take(t_begin, std::min(t_end, guess_begin))) return false;
       return !(t_end > guess_end) || take(std::max(t_begin, guess_end), t_end);
     };
-    auto bar = [&] { return mip ? hi : -lo; };
-    const glm::vec3 first = ray.origin + (ray.t0 + j * step_) * ray.direction;
+    auto bar = [&] { return mip ? hi : -lo; };  // the key a brick must pass to change the result
     bool open = false;  // a stretch of bricks that can pass `stretch_bar`, from stretch_begin
     float stretch_begin = 0.0f, stretch_bar = 0.0f;
     const bool walked = forEachBrickSpan(ray, first, [&](std::size_t brick, float t_begin, float) {
@@ -593,7 +544,7 @@ class Marcher {
       float transmittance = 1.0f, rgb[3] = {0.0f, 0.0f, 0.0f};
       const float stop = 1.0f - early_exit;
       auto keep = [this](std::size_t b) { return occupied(b); };
-      samples += forEachKeptRun(ray, j, n, kCompositeRun, skipping_, true, keep, [&](int k, int& end) {
+      samples += forEachKeptRun(ray, j, n, kCompositeRun, skipping_, keep, [&](int k, int& end) {
         int used = compositeRun(simd_volume_, terms, o, d, ray.t0, j, step_, k, end - k, stop, rgb, &transmittance);
         if (used == end - k && transmittance > stop) return true;
         end = k + used;
@@ -635,13 +586,9 @@ class Marcher {
     double sum = 0.0;
     int skipped = 0;  // samples that are not finite (NaN or Inf voxels): left out of all three
     // MIP skips a brick whose maximum cannot raise the running maximum, MinIP one whose
-    // minimum cannot lower the running minimum: the result is exactly the same.
+    // minimum cannot lower the running minimum (extremeFirst): the result is exactly the same.
     const bool mip = p_.mode.x == kModeMip, minip = p_.mode.x == kModeMinip;
     const bool leap = skipping_ && (mip || minip);
-    auto keep = [&](std::size_t b) {
-      glm::vec2 range = grid_.range[b];
-      return mip ? range.y > hi : range.x < lo;
-    };
     const float infinity = std::numeric_limits<float>::infinity();
     const float stop_hi = mip ? p_.dataRange.y : infinity, stop_lo = minip ? p_.dataRange.x : -infinity;
     const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
@@ -671,10 +618,8 @@ class Marcher {
       }
       return true;
     };
-    std::int64_t ordered = !leap ? -1 : hint.valid ? hintFirst(ray, j, n, mip, hi, lo, hint, run)
-                                                   : extremeBricksFirst(ray, j, n, mip, hi, lo, hint, run);
-    std::uint64_t taken = ordered >= 0 ? std::uint64_t(ordered) : forEachKeptRun(ray, j, n, kSimdRunMax, leap, false, keep, run);
-    samples += taken;
+    samples += leap ? std::uint64_t(extremeFirst(ray, j, n, mip, hi, lo, hint, run))
+                    : forEachKeptRun(ray, j, n, kSimdRunMax, false, [](std::size_t) { return true; }, run);
     // The mean of the finite samples (NaN, so transparent, when there is none).
     float v = p_.mode.x == kModeMip ? hi : p_.mode.x == kModeMinip ? lo : float(sum / double(n - skipped));
     glm::vec4 c = tf_.lookup(v);
@@ -781,7 +726,7 @@ class Marcher {
         const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
         const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
         auto keep = [this](std::size_t b) { return occupied(b); };
-        samples += forEachKeptRun(ray, j, n, kSimdRunMax, skipping_, true, keep, [&](int k, int& end) {
+        samples += forEachKeptRun(ray, j, n, kSimdRunMax, skipping_, keep, [&](int k, int& end) {
           const int at = firstAtOrAbove(simd_volume_, o, d, ray.t0, j, step_, k, end - k, iso, cell_mask_);
           if (at == end - k) return true;
           end = k + at + 1;
