@@ -257,7 +257,8 @@ void yPairsMatchTheVolume(std::array<std::int64_t, 3> dims) {
     table[4 * e + 0] = x, table[4 * e + 1] = 1.0f - x, table[4 * e + 2] = 0.5f, table[4 * e + 3] = 0.02f + 0.1f * x;
   }
   SimdComposite terms;
-  terms.tf_rgba = table.data();
+  const std::vector<float> channels = channelMajor(table.data(), 256);
+  terms.tf_channels = channels.data();
   terms.tf_size = 256;
   terms.tf_visible_first_cell = 0, terms.tf_visible_last_cell = 254;
   terms.shading = true;
@@ -295,6 +296,42 @@ void yPairsMatchTheVolume(std::array<std::int64_t, 3> dims) {
 }
 
 }  // namespace
+
+// The composite kernel's TF lookup, in closed form: in a volume of one value every sample is
+// that value, so one sample from T = 1 gives alpha · rgb and T = 1 - alpha, with rgba the lerp
+// of the table's entries c and c + 1 at the value's table coordinate c + f. The entries are
+// random, so a lookup of the wrong pair, or the right pair the wrong way round, misses.
+TEST(Simd, CompositeKernelLerpsTheTransferFunctionsTwoEntries) {
+  forEachSimdTarget([](const char* target) {
+    std::mt19937 rng(23);
+    std::uniform_real_distribution<float> channel(0.0f, 1.0f), opacity(0.1f, 0.9f);
+    std::vector<float> table(4 * 256);
+    for (int e = 0; e < 256; ++e)
+      for (int c = 0; c < 4; ++c) table[4 * e + c] = c == 3 ? opacity(rng) : channel(rng);
+    const std::vector<float> channels = channelMajor(table.data(), 256);
+    for (float value : {100.0f, 3.0f, 250.0f}) {
+      Volume v = makeVolume({9, 7, 6}, ScalarType::u8);
+      std::fill(v.data.begin(), v.data.end(), std::byte(std::uint8_t(value)));
+      computeRange(v);
+      const SimdVolume sv = makeSimdVolume(v);
+      SimdComposite terms;
+      terms.tf_channels = channels.data();
+      terms.tf_size = 256;
+      terms.tf_lo = -0.5f, terms.tf_scale = 0.9f;  // value 100 at table coordinate 90.45
+      terms.tf_visible_first_cell = 0, terms.tf_visible_last_cell = 254;
+      const float x = (value - terms.tf_lo) * terms.tf_scale;
+      const int cell = int(x);
+      const float f = x - float(cell);
+      float expected[4];
+      for (int c = 0; c < 4; ++c) expected[c] = table[4 * cell + c] + (table[4 * (cell + 1) + c] - table[4 * cell + c]) * f;
+      const float o[3] = {1.0f, 3.0f, 2.5f}, d[3] = {1.0f, 0.0f, 0.0f};
+      float color[3] = {0.0f, 0.0f, 0.0f}, transmittance = 1.0f;
+      ASSERT_EQ(compositeRun(sv, terms, o, d, 0.0f, 0.5f, 0.5f, 0, 1, 0.0f, color, &transmittance), 1);
+      EXPECT_NEAR(transmittance, 1.0f - expected[3], 1e-6f) << target << " value " << value;
+      for (int c = 0; c < 3; ++c) EXPECT_NEAR(color[c], expected[3] * expected[c], 1e-6f) << target << " channel " << c;
+    }
+  });
+}
 
 TEST(Simd, YPairCopyGivesTheSameNumbersAsTheVolume) {
   forEachSimdTarget([](const char* target) {
@@ -396,7 +433,8 @@ void cellMaskChangesNoKernelResult(std::array<std::int64_t, 3> dims, double ampl
     table[4 * e + 0] = x, table[4 * e + 1] = 1.0f - x, table[4 * e + 2] = 0.5f, table[4 * e + 3] = 0.05f + 0.3f * x;
   }
   SimdComposite terms;
-  terms.tf_rgba = table.data();
+  const std::vector<float> channels = channelMajor(table.data(), 256);
+  terms.tf_channels = channels.data();
   terms.tf_size = 256;
   terms.tf_lo = tf_lo, terms.tf_scale = tf_scale;
   terms.tf_visible_first_cell = first_cell, terms.tf_visible_last_cell = 254;

@@ -149,6 +149,7 @@ template <typename T>
 class Marcher {
  public:
   Marcher(const Volume& volume, const RenderParams& p, const TransferTable& tf, const TransferTable& tf_step,
+          const std::vector<float>& tf_step_channels,
           glm::ivec2 visible_cells, const BrickGrid& grid, const std::vector<std::uint8_t>& occupied,
           const YPairCopy& y_pairs, const CellMask& cell_mask)
       : sampler_(volume), p_(p), tf_(tf), tf_step_(tf_step), noise_(blueNoise()), grid_(grid), occupied_(occupied) {
@@ -162,7 +163,7 @@ class Marcher {
     simd_ = simdSupports(volume) && !nearest_;  // the vectorised sampler is trilinear only
     if (simd_) {
       simd_volume_ = makeSimdVolume(volume, &y_pairs);
-      simd_terms_.tf_rgba = &tf_step.rgba[0].x;
+      simd_terms_.tf_channels = tf_step_channels.data();
       simd_terms_.tf_size = int(tf_step.rgba.size());
       simd_terms_.tf_lo = tf_step.lo;
       simd_terms_.tf_scale = tf_step.scale;
@@ -788,6 +789,7 @@ void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParam
   tf_ = tf;
   tf_step_ = opacityCorrected(tf, params.dims.w, params.tfRange.w);
   visible_cells_ = visibleCells(tf_step_);
+  tf_step_channels_ = channelMajor(&tf_step_.rgba[0].x, int(tf_step_.rgba.size()));
   occupied_.clear();
   if (params.mode.w != 0) {
     if (grid_.range.empty()) grid_ = buildBrickGrid(volume_);
@@ -822,7 +824,7 @@ void CpuRenderer::addFrame(const RenderParams& params, int frame, PixelRect rect
     tbb::task_arena arena(thread_count);
     visitScalarType(volume_.type, [&](auto tag) {
       using T = decltype(tag);
-      Marcher<T> marcher(volume_, params, tf_, tf_step_, visible_cells_, grid_, occupied_, y_pairs_, cell_mask_);
+      Marcher<T> marcher(volume_, params, tf_, tf_step_, tf_step_channels_, visible_cells_, grid_, occupied_, y_pairs_, cell_mask_);
       parallelFor(arena, tbb::blocked_range2d<int>(rect.y0, rect.y1, kTileSize, rect.x0, rect.x1, kTileSize),
                   [&](const tbb::blocked_range2d<int>& tile) {
                     FlushDenormalsScope flush_denormals;

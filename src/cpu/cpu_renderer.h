@@ -60,6 +60,7 @@ class CpuRenderer {
   const Volume& volume_;
   BrickGrid grid_;
   TransferTable tf_, tf_step_;
+  std::vector<float> tf_step_channels_;  // tf_step_ channel by channel, for the composite kernel
   glm::ivec2 visible_cells_{0, -1};  // table cells of tf_step_ that can be visible (composite kernel)
   std::vector<std::uint8_t> occupied_;
   YPairCopy y_pairs_;  // of an 8-bit volume (prepareForManyFrames), for the vectorised sampler

@@ -21,6 +21,26 @@ namespace voxray {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
+// The 32-bit words at byte offsets `offset` and `offset` + 4 from `base`, per lane: one 64-bit
+// gather for each half of the lanes. A gather's cost goes by the lanes it loads (on the AMD
+// EPYC of docs/RENDERING.md a 16-lane 32-bit gather from L1 takes 8.5 ns, an 8-lane 64-bit
+// one 5.4 ns), so two adjacent words cost two thirds of what two 32-bit gathers do.
+template <class DI>
+HWY_INLINE void GatherWordPairs(DI di, const int32_t* base, hn::Vec<DI> offset, hn::Vec<DI>& first, hn::Vec<DI>& second) {
+#if HWY_TARGET == HWY_SCALAR
+  first = hn::GatherOffset(di, base, offset);
+  second = hn::GatherOffset(di, base, hn::Add(offset, hn::Set(di, 4)));
+#else
+  const hn::Half<DI> dh;
+  const hn::Repartition<int64_t, DI> d64;
+  const auto* words = reinterpret_cast<const int64_t*>(base);
+  const auto lower = hn::BitCast(di, hn::GatherOffset(d64, words, hn::PromoteTo(d64, hn::LowerHalf(dh, offset))));
+  const auto upper = hn::BitCast(di, hn::GatherOffset(d64, words, hn::PromoteTo(d64, hn::UpperHalf(dh, offset))));
+  first = hn::ConcatEven(di, upper, lower);  // the low word of each 64-bit lane, in lane order
+  second = hn::ConcatOdd(di, upper, lower);
+#endif
+}
+
 // The volume as broadcast vectors, and its reads, for voxels of type kType (u8, u16, i16 or
 // f32: a compile-time choice, so that no read branches on the type). Gathers have 32-bit
 // lanes; 8- and 16-bit voxels come from 32-bit words that lie inside the data (shifted per
@@ -109,6 +129,12 @@ struct Lattice {
   // 8-bit voxels with the y-pair copy: the word at voxel offset `offset`, which holds voxels
   // (x, y), (x, y + 1), (x + 1, y), (x + 1, y + 1) of its plane in bytes 0-3, and one of them.
   hn::Vec<DU> PairWord(VI offset) const { return hn::BitCast(du, hn::GatherOffset(di, y_pair_base, hn::ShiftLeft<1>(offset))); }
+  // The pair words at voxel offsets `offset` and `offset` + 2 (adjacent in the copy), together.
+  void PairWordsTwoApart(VI offset, hn::Vec<DU>& first, hn::Vec<DU>& second) const {
+    VI a, b;
+    GatherWordPairs(di, y_pair_base, hn::ShiftLeft<1>(offset), a, b);
+    first = hn::BitCast(du, a), second = hn::BitCast(du, b);
+  }
   VF PairByte(hn::Vec<DU> word, int byte) const {
     return ToFloat(hn::And(hn::ShiftRightSame(word, 8 * byte), hn::Set(du, 0xFFu)));
   }
@@ -214,7 +240,8 @@ struct Lattice {
     for (int z = 0; z < 2; ++z) {
       auto plane = z ? hn::Add(cell.b, z1) : cell.b;
       if (y_pairs) {  // x-1 .. x+2 of both rows in two words (at x-1 and x+1)
-        const auto left = PairWord(hn::Sub(plane, bytes)), right = PairWord(hn::Add(plane, bytes));
+        hn::Vec<DU> left, right;
+        PairWordsTwoApart(hn::Sub(plane, bytes), left, right);
         for (int y = 0; y < 2; ++y) {
           a[0] = PairByte(left, y), a[1] = PairByte(left, 2 + y), a[2] = PairByte(right, y), a[3] = PairByte(right, 2 + y);
           keepRow(y, z, a);
@@ -539,10 +566,12 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
     auto may_show = hn::RebindMask(df, hn::And(hn::Gt(cell, before_visible), hn::Lt(cell, after_visible)));
     last_visible = false;
     if (hn::AllFalse(df, hn::And(in_run, may_show))) continue;
-    auto entry = hn::ShiftLeft<2>(cell);
+    const auto entry_bytes = hn::ShiftLeft<2>(cell);  // entries `cell` and `cell` + 1 of a channel
     auto tf = [&](int ch) {
-      auto e0 = hn::GatherIndex(df, s.tf_rgba, hn::Add(entry, hn::Set(di, ch)));
-      auto e1 = hn::GatherIndex(df, s.tf_rgba, hn::Add(entry, hn::Set(di, ch + 4)));
+      hn::Vec<decltype(di)> first_entry, second_entry;
+      GatherWordPairs(di, reinterpret_cast<const int32_t*>(s.tf_channels + ch * s.tf_size), entry_bytes, first_entry,
+                      second_entry);
+      const auto e0 = hn::BitCast(df, first_entry), e1 = hn::BitCast(df, second_entry);
       return hn::Add(e0, hn::Mul(hn::Sub(e1, e0), f));
     };
     VF c[4] = {zero, zero, zero, hn::IfThenElseZero(finite, tf(3))};
@@ -729,6 +758,13 @@ YPairCopy yPairs(const Volume& volume) {
       }
   });
   return pairs;
+}
+
+std::vector<float> channelMajor(const float* rgba, int entries) {
+  std::vector<float> channels(4 * std::size_t(entries));
+  for (int e = 0; e < entries; ++e)
+    for (int c = 0; c < 4; ++c) channels[std::size_t(c) * entries + e] = rgba[4 * e + c];
+  return channels;
 }
 
 SimdVolume makeSimdVolume(const Volume& volume, const YPairCopy* y_pairs) {

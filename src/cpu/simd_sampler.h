@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <vector>
 
 #include "core/volume.h"
 
@@ -87,7 +88,9 @@ int firstAtOrAbove(const SimdVolume& volume, const float origin[3], const float 
 // What the vectorised composite kernel needs besides the volume: the TF table (as baked,
 // with the step's opacity correction applied) and the Blinn-Phong terms of DESIGN.md §5.
 struct SimdComposite {
-  const float* tf_rgba = nullptr;  // tf_size entries of straight RGB and alpha
+  // The table channel by channel (channelMajor): tf_size reds, then greens, blues, alphas
+  // (straight RGB), so that a lookup's two entries lie side by side and come in one 64-bit read.
+  const float* tf_channels = nullptr;
   int tf_size = 0;
   float tf_lo = 0.0f, tf_scale = 1.0f;
   // The table cells [first, last] whose ends are not both transparent (the TF's alpha is
@@ -107,6 +110,10 @@ struct SimdComposite {
   // every vector is interpolated.
   const std::uint8_t* cell_mask = nullptr;
 };
+
+// The `entries` RGBA entries of `rgba` (4 floats each) channel by channel, as
+// SimdComposite::tf_channels reads them.
+std::vector<float> channelMajor(const float* rgba, int entries);
 
 // Composites samples [first, first + count) of the ray (as in sampleRun) front to back
 // onto color (premultiplied RGB) and *transmittance (T = 1 - alpha): each sample adds
