@@ -333,6 +333,80 @@ TEST(Simd, CompositeKernelLerpsTheTransferFunctionsTwoEntries) {
   });
 }
 
+// The batched ray setup against DESIGN.md §5's formulas in double precision: the pixel centre's
+// ray (perspective and orthographic), its index-space form, and the interval inside the volume
+// box and a clip half-space, on every SIMD target, for an odd width (a partial batch) and rays
+// that miss the box.
+TEST(Simd, PrimaryRaysAreTheCamerasRaysThroughThePixelCentres) {
+  Volume v = makeVolume({40, 30, 20}, ScalarType::u8);
+  v.spacing = {0.5, 1.0, 2.0};
+  for (Projection projection : {Projection::perspective, Projection::orthographic}) {
+    Scene s;
+    s.camera.projection = projection;
+    s.camera.position = glm::dvec3(35.0, -20.0, 60.0);
+    s.camera.target = glm::dvec3(10.0, 15.0, 20.0);
+    s.camera.up = glm::dvec3(0.0, 0.0, 1.0);
+    s.camera.fov_deg = 40.0;
+    s.camera.ortho_height = 70.0;
+    s.image.width = 37, s.image.height = 23;
+    // Kept where 2 < 0.3 x + y - 0.2 z < 12 (mm): rays enter the slab through one plane and leave
+    // it through the other.
+    s.clip.planes = {{0.3, 1.0, -0.2, -12.0}, {-0.3, -1.0, 0.2, 2.0}};
+    s.clip.space = ClipSpace::world;
+    const RenderParams p = makeRenderParams(s, v);
+    ASSERT_EQ(p.mode.z, 2);
+    const glm::dmat4 index_from_world(p.indexFromWorld);
+    int hits = 0, misses = 0;
+    forEachSimdTarget([&](const char* target) {
+      PrimaryRays rays;
+      for (int y = 0; y < p.image.y; ++y)
+        for (int x0 = 0; x0 < p.image.x; x0 += kPrimaryRayBatch) {
+          const int count = std::min(kPrimaryRayBatch, p.image.x - x0);
+          primaryRays(p, x0, y, count, rays);
+          for (int i = 0; i < count; ++i) {
+            const double u = (x0 + i + 0.5) / p.image.x * 2.0 - 1.0, w = 1.0 - (y + 0.5) / p.image.y * 2.0;
+            const glm::dvec3 forward(p.cameraForward), right(p.cameraRight), up(p.cameraUp);
+            glm::dvec3 origin(p.cameraPosition), direction = forward;
+            if (projection == Projection::perspective)
+              direction = glm::normalize(forward + u * p.cameraForward.w * p.cameraRight.w * right + w * p.cameraForward.w * up);
+            else
+              origin += u * p.cameraUp.w * p.cameraRight.w * 0.5 * right + w * p.cameraUp.w * 0.5 * up;
+            const glm::dvec3 o(index_from_world * glm::dvec4(origin, 1.0)), d(glm::dmat3(index_from_world) * direction);
+            double t0 = 0.0, t1 = std::numeric_limits<double>::infinity();
+            for (int a = 0; a < 3; ++a) {
+              const double ta = (-0.5 - o[a]) / d[a], tb = (p.dims[a] - 0.5 - o[a]) / d[a];
+              t0 = std::max(t0, std::min(ta, tb)), t1 = std::min(t1, std::max(ta, tb));
+            }
+            for (int k = 0; k < p.mode.z; ++k) {
+              const glm::dvec4 plane(p.clipPlanes[k]);
+              const double at_origin = glm::dot(glm::dvec3(plane), o) + plane.w, slope = glm::dot(glm::dvec3(plane), d);
+              if (slope > 0.0) t1 = std::min(t1, -at_origin / slope);
+              if (slope < 0.0) t0 = std::max(t0, -at_origin / slope);
+            }
+            const auto near = [](double a, double b) { return std::abs(a - b) <= 1e-5 * std::max(1.0, std::abs(b)); };
+            for (int c = 0; c < 3; ++c) {
+              ASSERT_TRUE(near(rays.world_origin[c][i], origin[c])) << target << " pixel " << x0 + i << "," << y;
+              ASSERT_TRUE(near(rays.world_direction[c][i], direction[c])) << target << " pixel " << x0 + i << "," << y;
+              ASSERT_TRUE(near(rays.origin[c][i], o[c])) << target << " pixel " << x0 + i << "," << y;
+              ASSERT_TRUE(near(rays.direction[c][i], d[c])) << target << " pixel " << x0 + i << "," << y;
+              ASSERT_TRUE(near(rays.inverse_direction[c][i], 1.0 / rays.direction[c][i])) << target << " pixel " << x0 + i << "," << y;
+            }
+            const bool inside = t0 < t1;
+            ASSERT_EQ(rays.t0[i] < rays.t1[i], inside) << target << " pixel " << x0 + i << "," << y;
+            if (inside) {
+              ASSERT_TRUE(near(rays.t0[i], t0) && near(rays.t1[i], t1)) << target << " pixel " << x0 + i << "," << y;
+              ++hits;
+            } else {
+              ++misses;
+            }
+          }
+        }
+    });
+    EXPECT_GT(hits, 100) << "the box and the clip plane must leave rays inside";
+    EXPECT_GT(misses, 10) << "some rays must miss the box or be clipped away";
+  }
+}
+
 TEST(Simd, YPairCopyGivesTheSameNumbersAsTheVolume) {
   forEachSimdTarget([](const char* target) {
     SCOPED_TRACE(target);

@@ -50,21 +50,6 @@ constexpr int kBisectionSteps = 10;
 // Samples per vectorised composite call at most (the kernel itself stops at early exit).
 constexpr int kCompositeRun = 256;
 
-// Clips [t0, t1] of the ray o + t·d (index space) to the kept half-space of one plane.
-inline void clipToPlane(glm::vec4 plane, glm::vec3 o, glm::vec3 d, float& t0, float& t1) {
-  float f0 = glm::dot(glm::vec3(plane), o) + plane.w;  // plane value at t = 0
-  float slope = glm::dot(glm::vec3(plane), d);
-  if (slope == 0.0f) {
-    if (!(f0 < 0.0f)) t1 = -1.0f;  // parallel and outside: nothing kept
-    return;
-  }
-  float t = -f0 / slope;
-  if (slope > 0.0f)
-    t1 = std::min(t1, t);
-  else
-    t0 = std::max(t0, t);
-}
-
 // Everything a ray needs, in index space, with the parameter t still in world units.
 struct IndexRay {
   glm::vec3 origin, direction;  // index space; |direction| is voxels per world unit
@@ -104,42 +89,15 @@ glm::dvec2 atOrAbove(float iso) {
   return {double(iso) - 1e-5 * (std::abs(double(iso)) + 1.0), std::numeric_limits<double>::infinity()};
 }
 
-IndexRay makeIndexRay(const RenderParams& p, int x, int y) {
-  float u = (float(x) + 0.5f) / float(p.image.x) * 2.0f - 1.0f;
-  float v = 1.0f - (float(y) + 0.5f) / float(p.image.y) * 2.0f;
-  glm::vec3 forward(p.cameraForward), right(p.cameraRight), up(p.cameraUp);
-  glm::vec3 origin(p.cameraPosition), direction;
-  if (p.cameraPosition.w == 0.0f) {
-    float tan_half = p.cameraForward.w, aspect = p.cameraRight.w;
-    direction = glm::normalize(forward + u * tan_half * aspect * right + v * tan_half * up);
-  } else {
-    float h = p.cameraUp.w, aspect = p.cameraRight.w;
-    origin += u * (h * aspect * 0.5f) * right + v * (h * 0.5f) * up;
-    direction = forward;
-  }
+// Ray i of a batch from primaryRays.
+IndexRay rayAt(const PrimaryRays& rays, int i) {
   IndexRay ray;
-  ray.world_origin = origin;
-  ray.world_direction = direction;
-  ray.origin = glm::vec3(p.indexFromWorld * glm::vec4(origin, 1.0f));
-  ray.direction = glm::mat3(p.indexFromWorld) * direction;
-
-  // Slab test against the volume box [-0.5, n - 0.5] in index space.
-  float t0 = 0.0f, t1 = std::numeric_limits<float>::infinity();
-  for (int a = 0; a < 3; ++a) {
-    float lo = -0.5f, hi = p.dims[a] - 0.5f;
-    float o = ray.origin[a], d = ray.direction[a];
-    if (std::abs(d) < 1e-12f) {
-      if (o < lo || o > hi) t1 = -1.0f;
-      continue;
-    }
-    float ta = (lo - o) / d, tb = (hi - o) / d;
-    t0 = std::max(t0, std::min(ta, tb));
-    t1 = std::min(t1, std::max(ta, tb));
+  for (int c = 0; c < 3; ++c) {
+    ray.origin[c] = rays.origin[c][i], ray.direction[c] = rays.direction[c][i];
+    ray.inverse_direction[c] = rays.inverse_direction[c][i];
+    ray.world_origin[c] = rays.world_origin[c][i], ray.world_direction[c] = rays.world_direction[c][i];
   }
-  for (int k = 0; k < p.mode.z; ++k) clipToPlane(p.clipPlanes[k], ray.origin, ray.direction, t0, t1);
-  ray.t0 = t0;
-  ray.t1 = t1;
-  ray.inverse_direction = 1.0f / ray.direction;
+  ray.t0 = rays.t0[i], ray.t1 = rays.t1[i];
   return ray;
 }
 
@@ -191,8 +149,7 @@ class Marcher {
     bool valid = false;
     float t_begin = 0.0f, t_end = 0.0f;  // the t of the run of samples that last raised (lowered) it
   };
-  glm::vec4 pixel(int x, int y, int frame, std::uint64_t& samples, ExtremeHint& hint) const {
-    IndexRay ray = makeIndexRay(p_, x, y);
+  glm::vec4 pixel(const IndexRay& ray, int x, int y, int frame, std::uint64_t& samples, ExtremeHint& hint) const {
     glm::vec4 acc(0.0f);  // C (rgb) and A
     if (ray.t0 < ray.t1) {
       float j = p_.march.y != 0.0f ? jitterOffset(noise_, x, y, frame) : 0.5f;
@@ -212,13 +169,24 @@ class Marcher {
   // Adds the pixels [x0, x1) x [y0, y1) of frame `frame` to `sum`.
   void addTile(int x0, int x1, int y0, int y1, int frame, Image& sum, std::uint64_t& samples) const {
     if (p_.mode.x == kModeIsosurface && simd_) return addIsosurfaceTile(x0, x1, y0, y1, frame, sum, samples);
+    PrimaryRays rays;
     for (int y = y0; y < y1; ++y) {
       ExtremeHint hint;  // from ray to ray along the row
-      for (int x = x0; x < x1; ++x) sum.at(x, y) += pixel(x, y, frame, samples, hint);
+      forEachRayOfRow(x0, x1, y, rays, [&](int x, const IndexRay& ray) { sum.at(x, y) += pixel(ray, x, y, frame, samples, hint); });
     }
   }
 
  private:
+  // Calls visit(x, ray) for the pixels [x0, x1) of row y, their rays set up a batch at a time.
+  template <typename Visit>
+  void forEachRayOfRow(int x0, int x1, int y, PrimaryRays& rays, Visit&& visit) const {
+    for (int batch = x0; batch < x1; batch += kPrimaryRayBatch) {
+      const int count = std::min(kPrimaryRayBatch, x1 - batch);
+      primaryRays(p_, batch, y, count, rays);
+      for (int i = 0; i < count; ++i) visit(batch + i, rayAt(rays, i));
+    }
+  }
+
   glm::vec4 withBackground(glm::vec4 acc) const {
     float rest = 1.0f - acc.a;
     return glm::vec4(glm::vec3(acc) + rest * glm::vec3(p_.background), acc.a + rest * p_.background.a);
@@ -688,19 +656,19 @@ class Marcher {
       }
       count = 0;
     };
+    PrimaryRays rays;
     for (int y = y0; y < y1; ++y)
-      for (int x = x0; x < x1; ++x) {
-        const IndexRay ray = makeIndexRay(p_, x, y);
+      forEachRayOfRow(x0, x1, y, rays, [&](int x, const IndexRay& ray) {
         if (ray.t0 < ray.t1) {
           const float j = p_.march.y != 0.0f ? jitterOffset(noise_, x, y, frame) : 0.5f;
           if (isosurfaceSearch(ray, j, samples, t_below[count], t_above[count])) {
             hits[count] = {x, y, ray};
             if (++count == kBatch) finish();
-            continue;
+            return;
           }
         }
         sum.at(x, y) += withBackground(glm::vec4(0.0f));
-      }
+      });
     finish();
   }
 
@@ -777,7 +745,9 @@ class Marcher {
 }  // namespace
 
 RayInterval primaryRay(const RenderParams& params, int x, int y) {
-  IndexRay r = makeIndexRay(params, x, y);
+  PrimaryRays rays;
+  primaryRays(params, x, y, 1, rays);
+  const IndexRay r = rayAt(rays, 0);
   return {r.world_origin, r.world_direction, r.t0, r.t1};
 }
 

@@ -4,6 +4,7 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 
 #include <algorithm>
+#include <limits>
 #include <optional>
 #include <type_traits>
 
@@ -13,6 +14,7 @@
 #include <hwy/highway.h>
 #include <hwy/contrib/math/math-inl.h>
 
+#include "core/error.h"
 #include "cpu/parallel.h"
 #include "cpu/simd_sampler.h"
 
@@ -648,6 +650,87 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
   return count;
 }
 
+void MakePrimaryRays(const RenderParams& p, int x0, int y, int count, PrimaryRays& rays) {
+  const hn::ScalableTag<float> df;
+  const hn::RebindToSigned<decltype(df)> di;
+  using VF = hn::Vec<decltype(df)>;
+  const int lanes = int(hn::Lanes(df));
+  const float v = 1.0f - (float(y) + 0.5f) / float(p.image.y) * 2.0f;  // the row's, as the x below
+  const bool perspective = p.cameraPosition.w == 0.0f;
+  const float infinity = std::numeric_limits<float>::infinity();
+  const glm::mat4& m = p.indexFromWorld;
+  for (int i = 0; i < count; i += lanes) {
+    const auto x = hn::ConvertTo(df, hn::Add(hn::Iota(di, 0), hn::Set(di, x0 + i)));
+    const auto u = hn::Sub(hn::Mul(hn::Div(hn::Add(x, hn::Set(df, 0.5f)), hn::Set(df, float(p.image.x))), hn::Set(df, 2.0f)),
+                           hn::Set(df, 1.0f));
+    VF o[3], d[3];
+    if (perspective) {  // forward + u·tan(fov/2)·aspect·right + v·tan(fov/2)·up, normalised
+      const float tan_half = p.cameraForward.w, aspect = p.cameraRight.w;
+      const auto across = hn::Mul(hn::Mul(u, hn::Set(df, tan_half)), hn::Set(df, aspect));
+      const float up = v * tan_half;
+      for (int c = 0; c < 3; ++c) {
+        d[c] = hn::Add(hn::Add(hn::Set(df, p.cameraForward[c]), hn::Mul(across, hn::Set(df, p.cameraRight[c]))),
+                       hn::Set(df, up * p.cameraUp[c]));
+        o[c] = hn::Set(df, p.cameraPosition[c]);
+      }
+      const auto inverse_length =
+          hn::Div(hn::Set(df, 1.0f), hn::Sqrt(hn::Add(hn::Add(hn::Mul(d[0], d[0]), hn::Mul(d[1], d[1])), hn::Mul(d[2], d[2]))));
+      for (int c = 0; c < 3; ++c) d[c] = hn::Mul(d[c], inverse_length);
+    } else {  // parallel rays from the pixel's place on the image plane
+      const float h = p.cameraUp.w, aspect = p.cameraRight.w;
+      const auto across = hn::Mul(u, hn::Set(df, h * aspect * 0.5f));
+      const float up = v * (h * 0.5f);
+      for (int c = 0; c < 3; ++c) {
+        o[c] = hn::Add(hn::Add(hn::Set(df, p.cameraPosition[c]), hn::Mul(across, hn::Set(df, p.cameraRight[c]))),
+                       hn::Set(df, up * p.cameraUp[c]));
+        d[c] = hn::Set(df, p.cameraForward[c]);
+      }
+    }
+    VF io[3], id[3];
+    for (int r = 0; r < 3; ++r) {
+      io[r] = hn::Add(hn::Add(hn::Mul(hn::Set(df, m[0][r]), o[0]), hn::Mul(hn::Set(df, m[1][r]), o[1])),
+                      hn::Add(hn::Mul(hn::Set(df, m[2][r]), o[2]), hn::Set(df, m[3][r])));
+      id[r] = hn::Add(hn::Add(hn::Mul(hn::Set(df, m[0][r]), d[0]), hn::Mul(hn::Set(df, m[1][r]), d[1])),
+                      hn::Mul(hn::Set(df, m[2][r]), d[2]));
+    }
+    // Slab test against the volume box; a ray parallel to a slab is in it or misses the box.
+    auto t0 = hn::Zero(df), t1 = hn::Set(df, infinity);
+    const auto none = hn::Set(df, -1.0f);
+    for (int a = 0; a < 3; ++a) {
+      const auto lo = hn::Set(df, -0.5f), hi = hn::Set(df, p.dims[a] - 0.5f);
+      const auto parallel = hn::Lt(hn::Abs(id[a]), hn::Set(df, 1e-12f));
+      const auto outside = hn::Or(hn::Lt(io[a], lo), hn::Gt(io[a], hi));
+      const auto ta = hn::Div(hn::Sub(lo, io[a]), id[a]), tb = hn::Div(hn::Sub(hi, io[a]), id[a]);
+      t0 = hn::IfThenElse(parallel, t0, hn::Max(t0, hn::Min(ta, tb)));
+      t1 = hn::IfThenElse(parallel, hn::IfThenElse(outside, none, t1), hn::Min(t1, hn::Max(ta, tb)));
+    }
+    // Each clip plane keeps the side where a·i + b·j + c·k + d < 0.
+    for (int k = 0; k < p.mode.z; ++k) {
+      const glm::vec4& plane = p.clipPlanes[k];
+      const auto at_origin = hn::Add(hn::Add(hn::Add(hn::Mul(hn::Set(df, plane.x), io[0]), hn::Mul(hn::Set(df, plane.y), io[1])),
+                                             hn::Mul(hn::Set(df, plane.z), io[2])),
+                                     hn::Set(df, plane.w));
+      const auto slope = hn::Add(hn::Add(hn::Mul(hn::Set(df, plane.x), id[0]), hn::Mul(hn::Set(df, plane.y), id[1])),
+                                 hn::Mul(hn::Set(df, plane.z), id[2]));
+      const auto zero = hn::Zero(df);
+      const auto parallel = hn::Eq(slope, zero);
+      const auto t = hn::Div(hn::Neg(at_origin), slope);
+      const auto kept_side = hn::Lt(at_origin, zero);  // where a parallel ray is kept
+      t1 = hn::IfThenElse(parallel, hn::IfThenElse(kept_side, t1, none), hn::IfThenElse(hn::Gt(slope, zero), hn::Min(t1, t), t1));
+      t0 = hn::IfThenElse(hn::Lt(slope, zero), hn::Max(t0, t), t0);
+    }
+    for (int c = 0; c < 3; ++c) {
+      hn::Store(io[c], df, rays.origin[c] + i);
+      hn::Store(id[c], df, rays.direction[c] + i);
+      hn::Store(hn::Div(hn::Set(df, 1.0f), id[c]), df, rays.inverse_direction[c] + i);
+      hn::Store(o[c], df, rays.world_origin[c] + i);
+      hn::Store(d[c], df, rays.world_direction[c] + i);
+    }
+    hn::Store(t0, df, rays.t0 + i);
+    hn::Store(t1, df, rays.t1 + i);
+  }
+}
+
 // Calls body(std::integral_constant<ScalarType, type>) for the volume's voxel type, one of
 // those simdSupports accepts.
 template <class Body>
@@ -728,6 +811,7 @@ HWY_EXPORT(ReduceRun);
 HWY_EXPORT(FirstAtOrAbove);
 HWY_EXPORT(TargetName);
 HWY_EXPORT(InterleaveRows);
+HWY_EXPORT(MakePrimaryRays);
 
 bool simdSupports(const Volume& volume) {
   bool type_ok = volume.type == ScalarType::u8 || volume.type == ScalarType::u16 || volume.type == ScalarType::i16 ||
@@ -816,6 +900,11 @@ int compositeRun(const SimdVolume& volume, const SimdComposite& terms, const flo
                  float* transmittance) {
   return HWY_DYNAMIC_DISPATCH(CompositeRun)(volume, terms, origin, direction, t0, j, step, first, count,
                                             stop_transmittance, color, transmittance);
+}
+
+void primaryRays(const RenderParams& params, int x0, int y, int count, PrimaryRays& rays) {
+  VOXRAY_CHECK(count >= 0 && count <= kPrimaryRayBatch);
+  HWY_DYNAMIC_DISPATCH(MakePrimaryRays)(params, x0, y, count, rays);
 }
 
 const char* simdTargetName() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }

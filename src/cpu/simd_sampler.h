@@ -8,6 +8,7 @@
 #include <memory>
 #include <vector>
 
+#include "core/render_params.h"
 #include "core/volume.h"
 
 namespace voxray {
@@ -127,6 +128,23 @@ std::vector<float> channelMajor(const float* rgba, int entries);
 int compositeRun(const SimdVolume& volume, const SimdComposite& terms, const float origin[3], const float direction[3],
                  float t0, float j, float step, int first, int count, float stop_transmittance, float color[3],
                  float* transmittance);
+
+// The primary rays of pixels (x0 + i, y), i < count <= kPrimaryRayBatch, side by side: DESIGN.md
+// §5's ray through the pixel centre (perspective or orthographic), in world and index space, and
+// the interval [t0, t1] (t in world units) where it is inside the volume box [-0.5, n - 0.5] and
+// every clip half-space (empty when t0 >= t1). The CPU renderer's only ray setup: a row of a
+// tile at a time (one ray at a time, its divisions were 7 % of a brain isosurface frame).
+inline constexpr int kPrimaryRayBatch = 16;
+struct PrimaryRays {
+  alignas(64) float origin[3][kPrimaryRayBatch];     // index space
+  alignas(64) float direction[3][kPrimaryRayBatch];  // index space; its length is voxels per world unit
+  alignas(64) float inverse_direction[3][kPrimaryRayBatch];
+  alignas(64) float world_origin[3][kPrimaryRayBatch];
+  alignas(64) float world_direction[3][kPrimaryRayBatch];  // unit length
+  alignas(64) float t0[kPrimaryRayBatch];
+  alignas(64) float t1[kPrimaryRayBatch];
+};
+void primaryRays(const RenderParams& params, int x0, int y, int count, PrimaryRays& rays);
 
 // The instruction set the dispatcher picked, for --stats and the benchmark.
 const char* simdTargetName();
