@@ -456,12 +456,23 @@ class Marcher {
     return n > 0.0f ? int(std::min(n, 1e8f)) : 0;
   }
 
+  // Blinn-Phong at p_index (t along the ray), from the central differences there. The
+  // vectorised kernels shade as this does (BlinnPhong in simd_sampler.cpp).
   glm::vec3 shade(glm::vec3 color, glm::vec3 p_index, float t, const IndexRay& ray) const {
     glm::vec3 points[6];
     float values[6];
     gradientPoints(p_index, points);
     for (int i = 0; i < 6; ++i) values[i] = value(points[i]);
-    return shadeWithDifferences(color, centralDifferences(values), t, ray);
+    glm::vec3 g = gradient_to_world_ * (centralDifferences(values) / (2.0f * h_));
+    float len = glm::length(g);
+    glm::vec3 n = len > 0.0f ? -g / len : glm::vec3(0.0f);
+    glm::vec3 l = headlight_ ? -ray.world_direction
+                             : glm::normalize(glm::vec3(p_.lightPosition) - (ray.world_origin + t * ray.world_direction));
+    glm::vec3 h = glm::normalize(l - ray.world_direction);
+    glm::vec3 light(p_.lightColor);
+    float diffuse = std::max(glm::dot(n, l), 0.0f);
+    float specular = p_.shadingTerms.z > 0.0f ? std::pow(std::max(glm::dot(n, h), 0.0f), p_.shadingTerms.w) : 0.0f;
+    return color * (p_.shadingTerms.x + p_.shadingTerms.y * diffuse) * light + p_.shadingTerms.z * specular * light;
   }
   // The six points of the central differences at p (index space): p + h e_x, p - h e_x, then
   // y, then z; and the differences f(p + h e_a) - f(p - h e_a) from their values. Shared by
@@ -476,20 +487,6 @@ class Marcher {
   }
   static glm::vec3 centralDifferences(const float values[6]) {
     return {values[0] - values[1], values[2] - values[3], values[4] - values[5]};
-  }
-
-  // Blinn-Phong from the central differences f(p + h e_a) - f(p - h e_a) in index space.
-  glm::vec3 shadeWithDifferences(glm::vec3 color, glm::vec3 differences, float t, const IndexRay& ray) const {
-    glm::vec3 g = gradient_to_world_ * (differences / (2.0f * h_));
-    float len = glm::length(g);
-    glm::vec3 n = len > 0.0f ? -g / len : glm::vec3(0.0f);
-    glm::vec3 l = headlight_ ? -ray.world_direction
-                             : glm::normalize(glm::vec3(p_.lightPosition) - (ray.world_origin + t * ray.world_direction));
-    glm::vec3 h = glm::normalize(l - ray.world_direction);
-    glm::vec3 light(p_.lightColor);
-    float diffuse = std::max(glm::dot(n, l), 0.0f);
-    float specular = p_.shadingTerms.z > 0.0f ? std::pow(std::max(glm::dot(n, h), 0.0f), p_.shadingTerms.w) : 0.0f;
-    return color * (p_.shadingTerms.x + p_.shadingTerms.y * diffuse) * light + p_.shadingTerms.z * specular * light;
   }
 
   glm::vec4 composite(const IndexRay& ray, float j, std::uint64_t& samples) const {
@@ -599,15 +596,8 @@ class Marcher {
     float t_below, t_above;
     if (!isosurfaceSearch(ray, j, samples, t_below, t_above)) return glm::vec4(0.0f);
     const float t_hit = t_below == t_above ? t_below : bisect(ray, t_below, t_above, p_.march.w);
-    return isosurfaceColor(ray, t_hit, nullptr);
-  }
-  // The surface's colour at t_hit: the TF at the iso value, shaded there. `differences`: the
-  // gradient's central differences when they are already taken (else taken here).
-  glm::vec4 isosurfaceColor(const IndexRay& ray, float t_hit, const glm::vec3* differences) const {
-    glm::vec3 rgb(tf_.lookup(p_.march.w));
-    if (shading_)
-      rgb = differences ? shadeWithDifferences(rgb, *differences, t_hit, ray)
-                        : shade(rgb, ray.origin + t_hit * ray.direction, t_hit, ray);
+    glm::vec3 rgb(tf_.lookup(p_.march.w));  // the surface's colour: the TF at the iso value, shaded at the hit
+    if (shading_) rgb = shade(rgb, ray.origin + t_hit * ray.direction, t_hit, ray);
     return glm::vec4(rgb, 1.0f);
   }
 
@@ -617,7 +607,7 @@ class Marcher {
   // trilinear samples, as many per hit as the search took vectorised. The same samples and
   // comparisons, so the same hits (up to the kernels' rounding, as everywhere they are used).
   void addIsosurfaceTile(int x0, int x1, int y0, int y1, int frame, Image& sum, std::uint64_t& samples) const {
-    constexpr int kBatch = 64;  // a multiple of kSimdBatchMultiple; ~10 KB on the stack
+    constexpr int kBatch = 64;  // a multiple of kSimdBatchMultiple; ~13 KB on the stack
     struct Hit {
       int x, y;
       IndexRay ray;
@@ -626,6 +616,8 @@ class Marcher {
     alignas(64) float ox[kBatch], oy[kBatch], oz[kBatch], dx[kBatch], dy[kBatch], dz[kBatch];
     alignas(64) float t_below[kBatch], t_above[kBatch], t_hit[kBatch];
     alignas(64) float gx[6 * kBatch], gy[6 * kBatch], gz[6 * kBatch], g[6 * kBatch];
+    alignas(64) float world_origin[3][kBatch], world_direction[3][kBatch], differences[3][kBatch];
+    alignas(64) float red[kBatch], green[kBatch], blue[kBatch];
     int count = 0;
     auto finish = [&] {
       if (count == 0) return;
@@ -650,10 +642,20 @@ class Marcher {
         }
         samplePoints(simd_volume_, gx, gy, gz, 6 * padded, g);
       }
-      for (int i = 0; i < count; ++i) {
-        const glm::vec3 differences = shading_ ? centralDifferences(g + 6 * i) : glm::vec3(0.0f);
-        sum.at(hits[i].x, hits[i].y) += withBackground(isosurfaceColor(hits[i].ray, t_hit[i], &differences));
+      // The TF's colour at the iso value, shaded side by side as the composite kernel shades.
+      const glm::vec3 surface(tf_.lookup(p_.march.w));
+      for (int i = 0; i < padded; ++i) red[i] = surface.r, green[i] = surface.g, blue[i] = surface.b;
+      if (shading_) {
+        for (int i = 0; i < padded; ++i) {
+          const IndexRay& ray = hits[i < count ? i : 0].ray;
+          for (int c = 0; c < 3; ++c) world_origin[c][i] = ray.world_origin[c], world_direction[c][i] = ray.world_direction[c];
+          const glm::vec3 d = centralDifferences(g + 6 * i);
+          differences[0][i] = d.x, differences[1][i] = d.y, differences[2][i] = d.z;
+        }
+        shadeHits(simd_terms_, {world_origin[0], world_origin[1], world_origin[2], world_direction[0], world_direction[1], world_direction[2]},
+                  t_hit, differences[0], differences[1], differences[2], padded, red, green, blue);
       }
+      for (int i = 0; i < count; ++i) sum.at(hits[i].x, hits[i].y) += withBackground(glm::vec4(red[i], green[i], blue[i], 1.0f));
       count = 0;
     };
     PrimaryRays rays;
@@ -678,10 +680,13 @@ class Marcher {
   bool isosurfaceSearch(const IndexRay& ray, float j, std::uint64_t& samples, float& t_below, float& t_above) const {
     const float iso = p_.march.w;
     float t_prev = ray.t0;
-    float v_prev = value(ray.origin + t_prev * ray.direction);
+    const glm::vec3 entry = ray.origin + t_prev * ray.direction;
+    // Where the ray enters: inside the surface? Not where its brick holds no value at or above
+    // iso (most rays enter in air; the sample was a cache miss a ray).
+    const bool may_start_inside = !skipping_ || occupied(brickAt(entry));
     int n = sampleCount(ray, j);
     bool found = false;
-    if (v_prev >= iso && std::isfinite(v_prev)) {
+    if (float v_prev; may_start_inside && (v_prev = value(entry)) >= iso && std::isfinite(v_prev)) {
       t_below = t_above = ray.t0;  // the ray enters inside the surface (e.g. on a clip plane)
       return true;
     } else {

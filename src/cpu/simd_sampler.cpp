@@ -480,6 +480,58 @@ struct ShiftUpFillOne {
   }
 };
 
+// Blinn-Phong (DESIGN.md §5, as the scalar Marcher::shade) from the central
+// differences f(p + h e_a) - f(p - h e_a) in index space, for the composite kernel (the samples
+// of one ray) and shadeHits (one isosurface hit a lane).
+template <class DF>
+struct BlinnPhong {
+  using VF = hn::Vec<DF>;
+  VF m[9];  // gradient_to_world / (2h), column-major
+  VF light[3], ambient, diffuse_k, specular_k;
+  float specular, shininess;
+  BlinnPhong(DF df, const SimdComposite& s) : specular(s.specular), shininess(s.shininess) {
+    const float inverse_2h = 1.0f / (2.0f * s.gradient_h);
+    for (int c = 0; c < 9; ++c) m[c] = hn::Set(df, s.gradient_to_world[c] * inverse_2h);
+    for (int c = 0; c < 3; ++c) light[c] = hn::Set(df, s.light_color[c]);
+    ambient = hn::Set(df, s.ambient), diffuse_k = hn::Set(df, s.diffuse), specular_k = hn::Set(df, s.specular);
+  }
+  // 1 / |hv| of the half vector hv (not normalised: N·H takes the factor after the dot).
+  static VF InverseLength(DF df, const VF* v) {
+    return hn::Div(hn::Set(df, 1.0f), hn::Sqrt(hn::MulAdd(v[0], v[0], hn::MulAdd(v[1], v[1], hn::Mul(v[2], v[2])))));
+  }
+  // A headlight shines along the ray: L = -direction, H unnormalised as L - direction.
+  static void Headlight(const VF direction[3], VF l[3], VF hv[3]) {
+    for (int r = 0; r < 3; ++r) l[r] = hn::Neg(direction[r]), hv[r] = hn::Sub(l[r], direction[r]);
+  }
+  // A point light at `position`, seen from origin + t · direction (world).
+  static void PointLight(DF df, const float position[3], const VF origin[3], const VF direction[3], VF t, VF l[3],
+                         VF hv[3], VF& inv_h) {
+    for (int r = 0; r < 3; ++r) l[r] = hn::Sub(hn::Set(df, position[r]), hn::MulAdd(t, direction[r], origin[r]));
+    const auto inv_l = InverseLength(df, l);
+    for (int r = 0; r < 3; ++r) l[r] = hn::Mul(l[r], inv_l);
+    for (int r = 0; r < 3; ++r) hv[r] = hn::Sub(l[r], direction[r]);
+    inv_h = InverseLength(df, hv);
+  }
+  // The shaded colour of `c` in the lanes of `shaded`.
+  template <class M>
+  void Shade(DF df, M shaded, VF dx, VF dy, VF dz, const VF l[3], const VF hv[3], VF inv_h, VF c[3]) const {
+    const auto zero = hn::Zero(df);
+    VF g[3];
+    for (int r = 0; r < 3; ++r) g[r] = hn::MulAdd(m[r], dx, hn::MulAdd(m[3 + r], dy, hn::Mul(m[6 + r], dz)));
+    auto len = hn::Sqrt(hn::MulAdd(g[0], g[0], hn::MulAdd(g[1], g[1], hn::Mul(g[2], g[2]))));
+    auto inverse = hn::IfThenElseZero(hn::Gt(len, zero), hn::Div(hn::Set(df, -1.0f), len));
+    VF n[3] = {hn::Mul(g[0], inverse), hn::Mul(g[1], inverse), hn::Mul(g[2], inverse)};
+    auto diffuse = hn::Max(hn::MulAdd(n[0], l[0], hn::MulAdd(n[1], l[1], hn::Mul(n[2], l[2]))), zero);
+    auto lit = hn::MulAdd(diffuse_k, diffuse, ambient);
+    auto spec = zero;
+    if (specular > 0.0f) {
+      auto nh = hn::Mul(hn::MulAdd(n[0], hv[0], hn::MulAdd(n[1], hv[1], hn::Mul(n[2], hv[2]))), inv_h);
+      spec = hn::Mul(specular_k, Power(df, hn::Max(nh, zero), shininess));
+    }
+    for (int r = 0; r < 3; ++r) c[r] = hn::IfThenElse(shaded, hn::Mul(hn::MulAdd(c[r], lit, spec), light[r]), c[r]);
+  }
+};
+
 template <ScalarType kType>
 int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* origin, const float* direction,
                    float t0, float j, float step, int first, int count, float stop_transmittance,
@@ -506,22 +558,15 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
   const auto tf_last_cell = hn::Set(di, s.tf_size - 2);
   const auto before_visible = hn::Set(di, s.tf_visible_first_cell - 1), after_visible = hn::Set(di, s.tf_visible_last_cell + 1);
   const auto threshold = hn::Set(df, s.threshold);
-  const float inverse_2h = 1.0f / (2.0f * s.gradient_h);
-  VF m[9];
-  for (int c = 0; c < 9; ++c) m[c] = hn::Set(df, s.gradient_to_world[c] * inverse_2h);
+  const BlinnPhong<decltype(df)> blinn_phong(df, s);
+  const VF wo[3] = {hn::Set(df, s.world_origin[0]), hn::Set(df, s.world_origin[1]), hn::Set(df, s.world_origin[2])};
   const VF wd[3] = {hn::Set(df, s.world_direction[0]), hn::Set(df, s.world_direction[1]), hn::Set(df, s.world_direction[2])};
-  const VF light[3] = {hn::Set(df, s.light_color[0]), hn::Set(df, s.light_color[1]), hn::Set(df, s.light_color[2])};
-  const auto ambient = hn::Set(df, s.ambient), diffuse_k = hn::Set(df, s.diffuse), specular_k = hn::Set(df, s.specular);
   const auto h = hn::Set(df, s.gradient_h);
-  // 1 / |hv| of the half vector hv (not normalised: N·H takes the factor after the dot).
-  auto halfVectorInverseLength = [&](const VF* hv) HWY_ATTR {
-    return hn::Div(one, hn::Sqrt(hn::MulAdd(hv[0], hv[0], hn::MulAdd(hv[1], hv[1], hn::Mul(hv[2], hv[2])))));
-  };
   // A headlight shines along the ray: L and H are the same for every sample of it, so they
   // (and H's length, a square root and a division) are made once per call.
   VF headlight_l[3], headlight_hv[3];
-  for (int r = 0; r < 3; ++r) headlight_l[r] = hn::Neg(wd[r]), headlight_hv[r] = hn::Sub(headlight_l[r], wd[r]);
-  const auto headlight_inv_h = halfVectorInverseLength(headlight_hv);
+  BlinnPhong<decltype(df)>::Headlight(wd, headlight_l, headlight_hv);
+  const auto headlight_inv_h = BlinnPhong<decltype(df)>::InverseLength(df, headlight_hv);
   float T = *transmittance;
   constexpr int kMaxLanes = HWY_MAX_BYTES / sizeof(float);
   int shift_count = 0;  // log2(lanes) steps of 1, 2, 4, ...
@@ -597,33 +642,14 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
         dy = hn::Sub(lattice.Trilinear(px, hn::Add(py, h), pz), lattice.Trilinear(px, hn::Sub(py, h), pz));
         dz = hn::Sub(lattice.Trilinear(px, py, hn::Add(pz, h)), lattice.Trilinear(px, py, hn::Sub(pz, h)));
       }
-      // Blinn-Phong, as the scalar Marcher::shadeWithDifferences.
-      VF g[3];
-      for (int r = 0; r < 3; ++r) g[r] = hn::MulAdd(m[r], dx, hn::MulAdd(m[3 + r], dy, hn::Mul(m[6 + r], dz)));
-      auto len = hn::Sqrt(hn::MulAdd(g[0], g[0], hn::MulAdd(g[1], g[1], hn::Mul(g[2], g[2]))));
-      auto inverse = hn::IfThenElseZero(hn::Gt(len, zero), hn::Div(hn::Set(df, -1.0f), len));
-      VF n[3] = {hn::Mul(g[0], inverse), hn::Mul(g[1], inverse), hn::Mul(g[2], inverse)};
       VF l[3], hv[3];
       auto inv_h = headlight_inv_h;
       if (s.headlight) {
         for (int r = 0; r < 3; ++r) l[r] = headlight_l[r], hv[r] = headlight_hv[r];
       } else {
-        for (int r = 0; r < 3; ++r)
-          l[r] = hn::Sub(hn::Set(df, s.light_position[r]), hn::MulAdd(t, wd[r], hn::Set(df, s.world_origin[r])));
-        auto inv_l = hn::Div(one, hn::Sqrt(hn::MulAdd(l[0], l[0], hn::MulAdd(l[1], l[1], hn::Mul(l[2], l[2])))));
-        for (int r = 0; r < 3; ++r) l[r] = hn::Mul(l[r], inv_l);
-        for (int r = 0; r < 3; ++r) hv[r] = hn::Sub(l[r], wd[r]);
-        inv_h = halfVectorInverseLength(hv);
+        BlinnPhong<decltype(df)>::PointLight(df, s.light_position, wo, wd, t, l, hv, inv_h);
       }
-      auto diffuse = hn::Max(hn::MulAdd(n[0], l[0], hn::MulAdd(n[1], l[1], hn::Mul(n[2], l[2]))), zero);
-      auto lit = hn::MulAdd(diffuse_k, diffuse, ambient);
-      auto specular = zero;
-      if (s.specular > 0.0f) {
-        auto nh = hn::Mul(hn::MulAdd(n[0], hv[0], hn::MulAdd(n[1], hv[1], hn::Mul(n[2], hv[2]))), inv_h);
-        specular = hn::Mul(specular_k, Power(df, hn::Max(nh, zero), s.shininess));
-      }
-      for (int r = 0; r < 3; ++r)
-        c[r] = hn::IfThenElse(shaded, hn::Mul(hn::MulAdd(c[r], lit, specular), light[r]), c[r]);
+      blinn_phong.Shade(df, shaded, dx, dy, dz, l, hv, inv_h, c);
     }
     // Front to back: T_i = T · prod_{k < i} (1 - alpha_k) by a log-step prefix product
     // across the lanes; the ray stops after the first sample whose T_{i+1} reaches the
@@ -731,6 +757,33 @@ void MakePrimaryRays(const RenderParams& p, int x0, int y, int count, PrimaryRay
   }
 }
 
+void ShadeHits(const SimdComposite& s, const RayBatch& world_rays, const float* HWY_RESTRICT t_hit,
+               const float* HWY_RESTRICT dx, const float* HWY_RESTRICT dy, const float* HWY_RESTRICT dz, int count,
+               float* HWY_RESTRICT red, float* HWY_RESTRICT green, float* HWY_RESTRICT blue) {
+  const hn::ScalableTag<float> df;
+  using VF = hn::Vec<decltype(df)>;
+  using Light = BlinnPhong<decltype(df)>;
+  const int lanes = int(hn::Lanes(df));
+  const Light blinn_phong(df, s);
+  const auto every_lane = hn::FirstN(df, size_t(lanes));
+  for (int i = 0; i < count; i += lanes) {
+    const VF wo[3] = {hn::LoadU(df, world_rays.origin_x + i), hn::LoadU(df, world_rays.origin_y + i),
+                      hn::LoadU(df, world_rays.origin_z + i)};
+    const VF wd[3] = {hn::LoadU(df, world_rays.direction_x + i), hn::LoadU(df, world_rays.direction_y + i),
+                      hn::LoadU(df, world_rays.direction_z + i)};
+    VF l[3], hv[3], inv_h;
+    if (s.headlight) {
+      Light::Headlight(wd, l, hv);
+      inv_h = Light::InverseLength(df, hv);
+    } else {
+      Light::PointLight(df, s.light_position, wo, wd, hn::LoadU(df, t_hit + i), l, hv, inv_h);
+    }
+    VF c[3] = {hn::LoadU(df, red + i), hn::LoadU(df, green + i), hn::LoadU(df, blue + i)};
+    blinn_phong.Shade(df, every_lane, hn::LoadU(df, dx + i), hn::LoadU(df, dy + i), hn::LoadU(df, dz + i), l, hv, inv_h, c);
+    hn::StoreU(c[0], df, red + i), hn::StoreU(c[1], df, green + i), hn::StoreU(c[2], df, blue + i);
+  }
+}
+
 // Calls body(std::integral_constant<ScalarType, type>) for the volume's voxel type, one of
 // those simdSupports accepts.
 template <class Body>
@@ -812,6 +865,7 @@ HWY_EXPORT(FirstAtOrAbove);
 HWY_EXPORT(TargetName);
 HWY_EXPORT(InterleaveRows);
 HWY_EXPORT(MakePrimaryRays);
+HWY_EXPORT(ShadeHits);
 
 bool simdSupports(const Volume& volume) {
   bool type_ok = volume.type == ScalarType::u8 || volume.type == ScalarType::u16 || volume.type == ScalarType::i16 ||
@@ -900,6 +954,11 @@ int compositeRun(const SimdVolume& volume, const SimdComposite& terms, const flo
                  float* transmittance) {
   return HWY_DYNAMIC_DISPATCH(CompositeRun)(volume, terms, origin, direction, t0, j, step, first, count,
                                             stop_transmittance, color, transmittance);
+}
+
+void shadeHits(const SimdComposite& terms, const RayBatch& world_rays, const float* t_hit, const float* dx,
+               const float* dy, const float* dz, int count, float* red, float* green, float* blue) {
+  HWY_DYNAMIC_DISPATCH(ShadeHits)(terms, world_rays, t_hit, dx, dy, dz, count, red, green, blue);
 }
 
 void primaryRays(const RenderParams& params, int x0, int y, int count, PrimaryRays& rays) {

@@ -146,6 +146,14 @@ struct PrimaryRays {
 };
 void primaryRays(const RenderParams& params, int x0, int y, int count, PrimaryRays& rays);
 
+// Blinn-Phong for isosurface hits, one a lane (the composite kernel's shading, DESIGN.md §5):
+// red/green/blue[i] (the surface's colour on entry) shaded at the hit t_hit[i] of world ray i
+// (world_rays: origins and unit directions in world space), from the central differences
+// (dx, dy, dz)[i] in index space. The terms' TF and ray fields are not read. Arrays padded as a
+// RayBatch's.
+void shadeHits(const SimdComposite& terms, const RayBatch& world_rays, const float* t_hit, const float* dx,
+               const float* dy, const float* dz, int count, float* red, float* green, float* blue);
+
 // The instruction set the dispatcher picked, for --stats and the benchmark.
 const char* simdTargetName();
 
