@@ -268,6 +268,21 @@ vec4 accumulate(float j) {
   return vec4(acc);
 }
 
+// One sample of MIP, MinIP or average folded in; false once the result cannot change (no sample
+// exceeds the volume's maximum, or falls below its minimum).
+bool fold(float t, bool mip, bool minip, inout float lo, inout float hi, inout float sum, inout int skipped) {
+  ++g_samples;
+  float v = sampleAt(t);
+  if (!finite(v)) {
+    ++skipped;
+    return true;
+  }
+  lo = min(lo, v);
+  hi = max(hi, v);
+  sum += v;
+  return !(mip ? hi >= P.dataRange.y : minip && lo <= P.dataRange.x);
+}
+
 vec4 reduce(float j) {
   int n = sampleCount(j);
   if (n == 0) return vec4(0.0);
@@ -277,8 +292,34 @@ vec4 reduce(float j) {
   // minimum cannot lower the running minimum: the result is exactly the same.
   bool mip = kMode == kModeMip, minip = kMode == kModeMinip;
   bool leap = P.mode.w != 0 && (mip || minip);
+  // With skipping, the samples of the ray's brick with the highest maximum (MinIP: the lowest
+  // minimum) come first, found by a walk over the ray's bricks that takes no sample: front to
+  // back the maximum grows slowly and most bricks before the brightest are sampled. The order
+  // does not change a maximum. (The CPU marcher does the same for the first ray of a tile row.)
+  int firstBegin = 0, firstEnd = 0;  // the samples [firstBegin, firstEnd) taken first
+  bool goOn = true;
+  if (leap) {
+    float best = -1.0 / 0.0;
+    for (int k = 0; k < n;) {
+      ivec3 b = brickOf(g_origin + (g_t0 + (float(k) + j) * P.dims.w) * g_dir);
+      int next = firstSampleAfter(brickExit(b), k, j);
+      vec2 range = texelFetch(u_brickRange, b, 0).rg;
+      float key = mip ? range.y : -range.x;
+      if (key > best) {
+        best = key;
+        firstBegin = k;
+        firstEnd = min(next, n);
+      }
+      k = next;
+    }
+    for (int k = firstBegin; goOn && k < firstEnd; ++k) goOn = fold(g_t0 + (float(k) + j) * P.dims.w, mip, minip, lo, hi, sum, skipped);
+  }
   float brickEnd = -1.0;
-  for (int k = 0; k < n; ++k) {
+  for (int k = 0; goOn && k < n; ++k) {
+    if (k >= firstBegin && k < firstEnd) {  // taken first
+      k = firstEnd - 1;
+      continue;
+    }
     float t = g_t0 + (float(k) + j) * P.dims.w;
     if (leap && t >= brickEnd) {
       ivec3 b = brickOf(g_origin + t * g_dir);
@@ -290,18 +331,7 @@ vec4 reduce(float j) {
       }
       brickEnd = tExit;
     }
-    ++g_samples;
-    float v = sampleAt(t);
-    if (!finite(v)) {
-      ++skipped;
-      continue;
-    }
-    lo = min(lo, v);
-    hi = max(hi, v);
-    sum += v;
-    // No sample exceeds the volume's maximum (or falls below its minimum): once there,
-    // the rest of the ray cannot change the result.
-    if (mip ? hi >= P.dataRange.y : minip && lo <= P.dataRange.x) break;
+    goOn = fold(t, mip, minip, lo, hi, sum, skipped);
   }
   if (skipped == n) return vec4(0.0);  // no finite sample: transparent (the CPU's mean is NaN)
   float v = kMode == kModeMip ? hi : kMode == kModeMinip ? lo : sum / float(n - skipped);
