@@ -91,6 +91,9 @@ int main(int argc, char** argv) {
     int used_threads = 1;
     Image last;
     for (int i = 0; i < warmup + frames; ++i) {
+      // The previous frame goes first, so that the peak is one picture's, as in `voxray render`
+      // (holding it across the next render added a whole float image: 16 MiB at 1024²).
+      last = Image();
       auto start = std::chrono::steady_clock::now();
       if (gl) {
         GlStats stats;
