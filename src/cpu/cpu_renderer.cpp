@@ -205,6 +205,8 @@ class Marcher {
   [[gnu::always_inline]] float latticeIndexAtOrPast(const IndexRay& ray, float t, float j) const {
     return std::ceil((t - ray.t0) / step_ - j);
   }
+  // The t of lattice sample k, the other way round.
+  [[gnu::always_inline]] float sampleT(const IndexRay& ray, int k, float j) const { return ray.t0 + (float(k) + j) * step_; }
   // The index of the first sample at or past t_exit, and at least k + 1.
   [[gnu::always_inline]] int firstSampleAfter(const IndexRay& ray, float t_exit, int k, float j) const {
     float next = latticeIndexAtOrPast(ray, t_exit, j);
@@ -282,18 +284,19 @@ class Marcher {
   // isosurface; MIP, MinIP and average without skipping): calls visit(k, end) for runs [k, end)
   // of at most `longest` samples, in order, until visit returns false (having set `end` past the
   // last sample it took). With `skip`, the brick holding a run's first sample is checked once:
-  // where keep(brick index) fails, the DDA walks on to the next brick that keep accepts; else the
-  // run goes on through the bricks after it up to the entry of the first one keep rejects, found
-  // by the same DDA. That takes the samples that checking each brick would take, plus at most
-  // boundary samples in a rejected brick's apron, which are transparent. Returns the number of
+  // where it is unoccupied, the DDA walks on to the next occupied brick; else the run goes on
+  // through the bricks after it up to the entry of the first unoccupied one, found by the same
+  // DDA. That takes the samples that checking each brick would take, plus at most boundary
+  // samples in an unoccupied brick's apron, which are transparent. Returns the number of
   // samples taken.
-  template <typename Keep, typename Visit>
+  template <typename Visit>
   [[gnu::always_inline]] std::uint64_t forEachKeptRun(const IndexRay& ray, float j, int n, int longest, bool skip,
-                                                       Keep&& keep, Visit&& visit) const {
+                                                       Visit&& visit) const {
+    auto keep = [this](std::size_t b) { return occupied(b); };
     float brick_end = skip ? -1.0f : std::numeric_limits<float>::infinity();
     std::uint64_t taken = 0;
     for (int k = 0; k < n;) {
-      float t = ray.t0 + (float(k) + j) * step_;
+      float t = sampleT(ray, k, j);
       if (t >= brick_end) {
         glm::vec3 pos = ray.origin + t * ray.direction;
         if (!keep(brickAt(pos))) {
@@ -302,7 +305,7 @@ class Marcher {
         }
         // The walk goes no further than this run can reach: an isosurface or an opaque
         // composite ray usually ends within it, and the next run walks on from there.
-        const float t_reach = ray.t0 + (float(k + longest) + j) * step_;
+        const float t_reach = sampleT(ray, k + longest, j);
         brick_end = nextBrickEntry(ray, pos, [&](std::size_t b, float t_entry) { return t_entry >= t_reach || !keep(b); });
       }
       int end = runEnd(ray, k, n, longest, brick_end, j);
@@ -319,10 +322,9 @@ class Marcher {
   // returns false.
   template <typename Visit>
   [[gnu::always_inline]] std::uint64_t forEachKeptSample(const IndexRay& ray, float j, int n, Visit&& visit) const {
-    auto keep = [this](std::size_t b) { return occupied(b); };
-    return forEachKeptRun(ray, j, n, n, skipping_, keep, [&](int k, int& end) {
+    return forEachKeptRun(ray, j, n, n, skipping_, [&](int k, int& end) {
       for (int i = k; i < end; ++i) {
-        float t = ray.t0 + (float(i) + j) * step_;
+        float t = sampleT(ray, i, j);
         if (!visit(i, t, ray.origin + t * ray.direction)) {
           end = i + 1;
           return false;
@@ -392,13 +394,12 @@ class Marcher {
   bool takeInterval(const IndexRay& ray, float j, int n, bool mip, const float& hi, const float& lo, float t_begin,
                     float t_end, ExtremeHint& hint, std::int64_t& taken, Run& run) const {
     auto firstAtOrPast = [&](float t) { return int(std::clamp(latticeIndexAtOrPast(ray, t, j), 0.0f, float(n))); };
-    auto sampleT = [&](int k) { return ray.t0 + (float(k) + j) * step_; };
     bool go_on = true;
     for (int k = firstAtOrPast(t_begin), last = firstAtOrPast(t_end); go_on && k < last;) {
       int end = std::min(last, k + kSimdRunMax);
       const float before = mip ? hi : lo;
       go_on = run(k, end);
-      if ((mip ? hi : lo) != before) hint = {true, sampleT(k), sampleT(end)};
+      if ((mip ? hi : lo) != before) hint = {true, sampleT(ray, k, j), sampleT(ray, end, j)};
       taken += end - k;
       k = end;
     }
@@ -408,7 +409,7 @@ class Marcher {
   std::int64_t extremeFirst(const IndexRay& ray, float j, int n, bool mip, const float& hi, const float& lo,
                             ExtremeHint& hint, Run&& run) const {
     const float infinity = std::numeric_limits<float>::infinity();
-    const glm::vec3 first = ray.origin + (ray.t0 + j * step_) * ray.direction;
+    const glm::vec3 first = ray.origin + sampleT(ray, 0, j) * ray.direction;
     if (!hint.valid) hint = brightestBrick(ray, first, mip);
     if (!hint.valid) return 0;  // no finite value on the ray
     std::int64_t taken = 0;
@@ -446,7 +447,7 @@ class Marcher {
       end = std::min(end, std::max(k + 1, int(std::min(first_outside, 1e8f))));
       // The per-sample walkers (and the shader) test t >= t_limit on each sample's rounded
       // t; end the run where that test would, so both take the same samples.
-      while (end > k + 1 && ray.t0 + (float(end - 1) + j) * step_ >= t_limit) --end;
+      while (end > k + 1 && sampleT(ray, end - 1, j) >= t_limit) --end;
     }
     return end;
   }
@@ -509,8 +510,7 @@ class Marcher {
       const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
       float transmittance = 1.0f, rgb[3] = {0.0f, 0.0f, 0.0f};
       const float stop = 1.0f - early_exit;
-      auto keep = [this](std::size_t b) { return occupied(b); };
-      samples += forEachKeptRun(ray, j, n, kCompositeRun, skipping_, keep, [&](int k, int& end) {
+      samples += forEachKeptRun(ray, j, n, kCompositeRun, skipping_, [&](int k, int& end) {
         int used = compositeRun(simd_volume_, terms, o, d, ray.t0, j, step_, k, end - k, stop, rgb, &transmittance);
         if (used == end - k && transmittance > stop) return true;
         end = k + used;
@@ -569,7 +569,7 @@ class Marcher {
         return hi < stop_hi && lo > stop_lo;
       }
       for (int i = k; i < end; ++i) {
-        float v = value(ray.origin + (ray.t0 + (float(i) + j) * step_) * ray.direction);
+        float v = value(ray.origin + sampleT(ray, i, j) * ray.direction);
         if (!std::isfinite(v)) {
           ++skipped;
           continue;
@@ -585,7 +585,7 @@ class Marcher {
       return true;
     };
     samples += leap ? std::uint64_t(extremeFirst(ray, j, n, mip, hi, lo, hint, run))
-                    : forEachKeptRun(ray, j, n, kSimdRunMax, false, [](std::size_t) { return true; }, run);
+                    : forEachKeptRun(ray, j, n, kSimdRunMax, false, run);
     // The mean of the finite samples (NaN, so transparent, when there is none).
     float v = p_.mode.x == kModeMip ? hi : p_.mode.x == kModeMinip ? lo : float(sum / double(n - skipped));
     glm::vec4 c = tf_.lookup(v);
@@ -692,19 +692,18 @@ class Marcher {
     } else {
       // The previous lattice sample (taken or skipped: both lie below iso) brackets the hit.
       auto hit = [&](int k, float t) {
-        if (k > 0) t_prev = ray.t0 + (float(k - 1) + j) * step_;
+        if (k > 0) t_prev = sampleT(ray, k - 1, j);
         t_below = t_prev, t_above = t;
         found = true;
       };
       if (simd_) {  // runs through the occupied bricks, up to kSimdRunMax samples a call
         const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
         const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
-        auto keep = [this](std::size_t b) { return occupied(b); };
-        samples += forEachKeptRun(ray, j, n, kSimdRunMax, skipping_, keep, [&](int k, int& end) {
+        samples += forEachKeptRun(ray, j, n, kSimdRunMax, skipping_, [&](int k, int& end) {
           const int at = firstAtOrAbove(simd_volume_, o, d, ray.t0, j, step_, k, end - k, iso, cell_mask_);
           if (at == end - k) return true;
           end = k + at + 1;
-          hit(end - 1, ray.t0 + (float(end - 1) + j) * step_);
+          hit(end - 1, sampleT(ray, end - 1, j));
           return false;
         });
       } else {

@@ -172,6 +172,16 @@ float brickExit(ivec3 b) {
   return tExit;
 }
 
+// The t of lattice sample k.
+float sampleT(int k, float j) { return g_t0 + (float(k) + j) * P.dims.w; }
+
+// The range of the brick holding the point at t (MIP and MinIP), and the t where the ray leaves it.
+vec2 brickRangeAt(float t, out float tExit) {
+  ivec3 b = brickOf(g_origin + t * g_dir);
+  tExit = brickExit(b);
+  return texelFetch(u_brickRange, b, 0).rg;
+}
+
 // The index of the first sample at or past tExit, and at least k + 1.
 int firstSampleAfter(float tExit, int k, float j) {
   float next = ceil((tExit - g_t0) / P.dims.w - j);
@@ -223,7 +233,7 @@ vec4 composite(float j) {
   bool shading = P.shadingControl.w != 0.0, skipping = P.mode.w != 0;
   float brickEnd = -1.0;
   for (int k = 0; k < n; ++k) {
-    float t = g_t0 + (float(k) + j) * P.dims.w;
+    float t = sampleT(k, j);
     if (skipping && t >= brickEnd) {
       int next = skipFrom(g_origin + t * g_dir, k, j, brickEnd);
       if (next >= 0) {
@@ -251,7 +261,7 @@ vec4 accumulate(float j) {
   bool skipping = P.mode.w != 0;
   float brickEnd = -1.0;
   for (int k = 0; k < n; ++k) {
-    float t = g_t0 + (float(k) + j) * P.dims.w;
+    float t = sampleT(k, j);
     if (skipping && t >= brickEnd) {
       int next = skipFrom(g_origin + t * g_dir, k, j, brickEnd);
       if (next >= 0) {
@@ -270,7 +280,7 @@ vec4 accumulate(float j) {
 
 // One sample of MIP, MinIP or average folded in; false once the result cannot change (no sample
 // exceeds the volume's maximum, or falls below its minimum).
-bool fold(float t, bool mip, bool minip, inout float lo, inout float hi, inout float sum, inout int skipped) {
+bool fold(float t, inout float lo, inout float hi, inout float sum, inout int skipped) {
   ++g_samples;
   float v = sampleAt(t);
   if (!finite(v)) {
@@ -280,7 +290,7 @@ bool fold(float t, bool mip, bool minip, inout float lo, inout float hi, inout f
   lo = min(lo, v);
   hi = max(hi, v);
   sum += v;
-  return !(mip ? hi >= P.dataRange.y : minip && lo <= P.dataRange.x);
+  return !(kMode == kModeMip ? hi >= P.dataRange.y : kMode == kModeMinip && lo <= P.dataRange.x);
 }
 
 vec4 reduce(float j) {
@@ -301,9 +311,9 @@ vec4 reduce(float j) {
   if (leap) {
     float best = -1.0 / 0.0;
     for (int k = 0; k < n;) {
-      ivec3 b = brickOf(g_origin + (g_t0 + (float(k) + j) * P.dims.w) * g_dir);
-      int next = firstSampleAfter(brickExit(b), k, j);
-      vec2 range = texelFetch(u_brickRange, b, 0).rg;
+      float tExit;
+      vec2 range = brickRangeAt(sampleT(k, j), tExit);
+      int next = firstSampleAfter(tExit, k, j);
       float key = mip ? range.y : -range.x;
       if (key > best) {
         best = key;
@@ -312,7 +322,7 @@ vec4 reduce(float j) {
       }
       k = next;
     }
-    for (int k = firstBegin; goOn && k < firstEnd; ++k) goOn = fold(g_t0 + (float(k) + j) * P.dims.w, mip, minip, lo, hi, sum, skipped);
+    for (int k = firstBegin; goOn && k < firstEnd; ++k) goOn = fold(sampleT(k, j), lo, hi, sum, skipped);
   }
   float brickEnd = -1.0;
   for (int k = 0; goOn && k < n; ++k) {
@@ -320,18 +330,17 @@ vec4 reduce(float j) {
       k = firstEnd - 1;
       continue;
     }
-    float t = g_t0 + (float(k) + j) * P.dims.w;
+    float t = sampleT(k, j);
     if (leap && t >= brickEnd) {
-      ivec3 b = brickOf(g_origin + t * g_dir);
-      float tExit = brickExit(b);
-      vec2 range = texelFetch(u_brickRange, b, 0).rg;
+      float tExit;
+      vec2 range = brickRangeAt(t, tExit);
       if (mip ? range.y <= hi : range.x >= lo) {
         k = firstSampleAfter(tExit, k, j) - 1;
         continue;
       }
       brickEnd = tExit;
     }
-    goOn = fold(t, mip, minip, lo, hi, sum, skipped);
+    goOn = fold(t, lo, hi, sum, skipped);
   }
   if (skipped == n) return vec4(0.0);  // no finite sample: transparent (the CPU's mean is NaN)
   float v = kMode == kModeMip ? hi : kMode == kModeMinip ? lo : sum / float(n - skipped);
@@ -359,7 +368,7 @@ vec4 isosurface(float j) {
     bool skipping = P.mode.w != 0;
     float brickEnd = -1.0;
     for (int k = 0; k < n; ++k) {
-      float t = g_t0 + (float(k) + j) * P.dims.w;
+      float t = sampleT(k, j);
       vec3 pos = g_origin + t * g_dir;
       if (skipping && t >= brickEnd) {
         int next = skipFrom(pos, k, j, brickEnd);
@@ -371,7 +380,7 @@ vec4 isosurface(float j) {
       ++g_samples;
       if (valueExact(pos) >= iso) {
         // The previous lattice sample (taken or skipped: both lie below iso) brackets the hit.
-        if (k > 0) tPrev = g_t0 + (float(k - 1) + j) * P.dims.w;
+        if (k > 0) tPrev = sampleT(k - 1, j);
         tHit = bisect(tPrev, t, iso);
         break;
       }
