@@ -24,6 +24,7 @@
 #include "core/error.h"
 #include "core/render_params.h"
 #include "cpu/cpu_renderer.h"
+#include "cpu/parallel.h"
 #include "cpu/sampler.h"
 #include "cpu/simd_sampler.h"
 #include "io/load_volume.h"
@@ -118,7 +119,7 @@ int main(int argc, char** argv) {
     Scene scene = loadScene(scene_path, settings);
     Volume volume = loadVolume(scene.volume);
     RenderParams params = makeRenderParams(scene, volume);
-    int thread_count = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
+    const int thread_count = workerCount(threads);
     tbb::task_arena arena(thread_count);
 
     const float step = params.dims.w;
@@ -147,7 +148,7 @@ int main(int argc, char** argv) {
 
     if (simdSupports(volume)) {
       // With the y-pair copy of an 8-bit volume, as the renderer samples it (not timed).
-      const YPairCopy y_pairs = yPairs(volume);
+      const YPairCopy y_pairs = yPairs(volume, thread_count);
       const SimdVolume simd_volume = makeSimdVolume(volume, &y_pairs);
       Timing simd = timeFrames(warmup, frames, [&] {
         return marchAll(params, arena, [&](glm::vec3 origin, glm::vec3 direction, float t0, int n) {

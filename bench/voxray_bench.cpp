@@ -85,7 +85,7 @@ int main(int argc, char** argv) {
     // (the y-pair copy here, the brick grid in the warm-up frame) is not timed; every frame
     // still sets the TF, with its occupancy map.
     CpuRenderer cpu(volume);
-    if (renderer == "cpu") cpu.prepareForManyFrames();
+    if (renderer == "cpu") cpu.prepareForManyFrames(threads);
     std::vector<double> ms;
     std::uint64_t samples = 0;
     int used_threads = 1;
@@ -108,6 +108,10 @@ int main(int argc, char** argv) {
       double t = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
       if (i >= warmup) ms.push_back(t);
     }
+    // The peak of loading, preparing and rendering, read before the PNG for the PSNR is written:
+    // stb's encoder holds the filtered rows and the whole compressed file (~10 MiB at 1024²), a
+    // cost of this harness, not of rendering.
+    const double peak_rss_mib = residentMiB("VmHWM");
     if (!output.empty()) writePngAtomic(output, last.width, last.height, toRgba8(last));
     std::vector<double> sorted = ms;
     std::sort(sorted.begin(), sorted.end());
@@ -119,7 +123,7 @@ int main(int argc, char** argv) {
                           {"median_ms", median},            {"samples", samples},
                           {"threads", used_threads},
                           {"samples_per_second", double(samples) / (median * 1e-3)}};
-    out["max_rss_mib"] = residentMiB("VmHWM");
+    out["max_rss_mib"] = peak_rss_mib;
     out["gl_context_mib"] = gl_context_mib;
     out["gl_renderer"] = gl_renderer;
     std::cout << out.dump() << "\n";

@@ -4,6 +4,7 @@
 #include <tuple>
 
 #include <algorithm>
+#include <cstring>
 #include <limits>
 #include <random>
 
@@ -247,6 +248,9 @@ void yPairsMatchTheVolume(std::array<std::int64_t, 3> dims) {
   Volume v = randomVolume<std::uint8_t>(dims, rng);
   const YPairCopy pairs = yPairs(v);
   ASSERT_EQ(pairs.size(), 2 * v.data.size() + 4);
+  const YPairCopy on_one_thread = yPairs(v, 1);  // --threads 1: the same bytes
+  ASSERT_EQ(on_one_thread.size(), pairs.size());
+  EXPECT_EQ(std::memcmp(on_one_thread.data(), pairs.data(), pairs.size()), 0);
   const SimdVolume plain = makeSimdVolume(v), paired = makeSimdVolume(v, &pairs);
   ASSERT_EQ(plain.y_pairs, nullptr);
   ASSERT_EQ(paired.y_pairs, pairs.data());
@@ -458,6 +462,9 @@ void cellMaskMatchesTheCorners(std::array<std::int64_t, 3> dims, std::mt19937& r
     SCOPED_TRACE(testing::Message() << scalarTypeName(v.type) << " " << nx << "x" << ny << "x" << nz << " [" << a << ", " << b << "]");
     const CellMask mask = cellMask(v, a, b);
     ASSERT_EQ(mask.byte_count, std::size_t((v.voxelCount() + 7) / 8 + 4));
+    const CellMask on_one_thread = cellMask(v, a, b, 1);  // --threads 1: the same bits
+    ASSERT_EQ(on_one_thread.byte_count, mask.byte_count);
+    EXPECT_EQ(std::memcmp(on_one_thread.data(), mask.data(), mask.byte_count), 0);
     std::int64_t wrong = 0, set = 0;
     for (std::int64_t z = 0; z < nz; ++z)
       for (std::int64_t y = 0; y < ny; ++y)

@@ -146,7 +146,7 @@ bool cellMaskSupports(const Volume& volume) {
   return integer && volume.voxelCount() > 0 && volume.voxelCount() < (std::int64_t(1) << 31);
 }
 
-CellMask cellMask(const Volume& volume, double lo, double hi) {
+CellMask cellMask(const Volume& volume, double lo, double hi, int threads) {
   CellMask mask;
   if (!cellMaskSupports(volume)) return mask;
   const std::int64_t count = volume.voxelCount();
@@ -166,10 +166,10 @@ CellMask cellMask(const Volume& volume, double lo, double hi) {
   auto bits = volume.type == ScalarType::u8    ? HWY_DYNAMIC_DISPATCH(MaskBitsU8)
               : volume.type == ScalarType::u16 ? HWY_DYNAMIC_DISPATCH(MaskBitsU16)
                                                : HWY_DYNAMIC_DISPATCH(MaskBitsI16);
-  // In pieces of whole bytes, on every thread (parallelFor, as the renderer's tiles, so that
-  // ThreadSanitizer builds check the pieces' writes).
+  // In pieces of whole bytes, on the caller's threads (parallelFor, as the renderer's tiles, so
+  // that ThreadSanitizer builds check the pieces' writes).
   constexpr std::int64_t kPiece = 1 << 16;  // voxels, a multiple of 8
-  tbb::task_arena arena;
+  tbb::task_arena arena(workerCount(threads));
   parallelFor(arena, tbb::blocked_range<std::int64_t>(0, (count + kPiece - 1) / kPiece),
               [&](const tbb::blocked_range<std::int64_t>& pieces) {
                 for (std::int64_t p = pieces.begin(); p < pieces.end(); ++p)

@@ -30,7 +30,8 @@ struct CellMask {
 bool cellMaskSupports(const Volume& volume);
 // Bit set where the cell's smallest corner is at most `hi` and its largest at least `lo`
 // (voxel values). Empty when !cellMaskSupports(volume). Vectorised (Highway, runtime
-// dispatch) and built on every hardware thread: the brain's 35 M voxels in a few ms.
-CellMask cellMask(const Volume& volume, double lo, double hi);
+// dispatch) and built on `threads` threads (<= 0: every hardware thread): the brain's 35 M
+// voxels in a few ms on two.
+CellMask cellMask(const Volume& volume, double lo, double hi, int threads = 0);
 
 }  // namespace voxray

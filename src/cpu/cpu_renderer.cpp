@@ -759,7 +759,7 @@ CpuRenderer::CpuRenderer(const Volume& volume, const BrickGrid* grid) : volume_(
   if (grid) grid_ = *grid;
 }
 
-void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParams& params) {
+void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParams& params, int threads) {
   tf_ = tf;
   tf_step_ = opacityCorrected(tf, params.dims.w, params.tfRange.w);
   visible_cells_ = visibleCells(tf_step_);
@@ -775,15 +775,15 @@ void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParam
   if (params.mode.w != 0 && (mode == kModeComposite || mode == kModeIsosurface) && params.mode.y != kInterpNearest &&
       cellMaskSupports(volume_) && simdSupports(volume_)) {  // only the vectorised kernels read it
     const glm::dvec2 values = mode == kModeComposite ? visibleValues(tf_step_, visible_cells_) : atOrAbove(params.march.w);
-    if (cell_mask_.empty() || values != cell_mask_values_) cell_mask_ = cellMask(volume_, values.x, values.y);
+    if (cell_mask_.empty() || values != cell_mask_values_) cell_mask_ = cellMask(volume_, values.x, values.y, threads);
     cell_mask_values_ = values;
   } else {
     cell_mask_ = {};
   }
 }
 
-void CpuRenderer::prepareForManyFrames() {
-  if (y_pairs_.empty()) y_pairs_ = yPairs(volume_);
+void CpuRenderer::prepareForManyFrames(int threads) {
+  if (y_pairs_.empty()) y_pairs_ = yPairs(volume_, threads);
 }
 
 void CpuRenderer::addFrame(const RenderParams& params, int frame, PixelRect rect, Image& sum, int threads,
@@ -793,7 +793,7 @@ void CpuRenderer::addFrame(const RenderParams& params, int frame, PixelRect rect
   rect.x0 = std::max(rect.x0, 0), rect.y0 = std::max(rect.y0, 0);
   rect.x1 = std::min(rect.x1, sum.width), rect.y1 = std::min(rect.y1, sum.height);
   std::atomic<std::uint64_t> total_samples{0};
-  int thread_count = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
+  const int thread_count = workerCount(threads);
   if (rect.x0 < rect.x1 && rect.y0 < rect.y1) {
     tbb::task_arena arena(thread_count);
     visitScalarType(volume_.type, [&](auto tag) {
@@ -827,8 +827,8 @@ Image renderCpu(CpuRenderer& renderer, const RenderParams& params, const Transfe
   auto start = std::chrono::steady_clock::now();
   // Without jitter every frame is the same picture: render it once.
   const int frames = params.march.y != 0.0f ? std::max(1, params.image.z) : 1;
-  renderer.setTransferFunction(tf, params);
-  if (frames > 1) renderer.prepareForManyFrames();
+  renderer.setTransferFunction(tf, params, threads);
+  if (frames > 1) renderer.prepareForManyFrames(threads);
   Image image(params.image.x, params.image.y);
   RenderStats frame_stats;
   std::uint64_t samples = 0;

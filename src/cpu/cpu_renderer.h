@@ -41,8 +41,9 @@ class CpuRenderer {
   // `tf` is the baked table (uncorrected); the opacity correction for params' step, the
   // occupancy map for params' mode and, for composite and isosurface with 8- and 16-bit
   // voxels, the cell mask (cpu/cell_mask.h: the brain's in ~9 ms on two cores, made again only
-  // when the interval of values that can show changes) are made here.
-  void setTransferFunction(const TransferTable& tf, const RenderParams& params);
+  // when the interval of values that can show changes) are made here, on `threads` threads as
+  // addFrame counts them.
+  void setTransferFunction(const TransferTable& tf, const RenderParams& params, int threads = 0);
   // Adds frame `frame` of the progressive sequence (its jitter offsets) for the pixels of
   // `rect` to `sum`, an image of params' size, background included. threads <= 0 uses
   // every hardware thread. Needs setTransferFunction with the same step and mode.
@@ -53,8 +54,8 @@ class CpuRenderer {
   // one-shot 512² frame takes 100-250 ms). Whoever renders several frames with one renderer
   // says so here, once: the viewer, the benchmark, a turntable (SceneRenderer's pictures), and
   // renderCpu for a picture of several progressive frames. Until then the sampler reads the
-  // volume itself, with the same numbers.
-  void prepareForManyFrames();
+  // volume itself, with the same numbers. On `threads` threads, as addFrame counts them.
+  void prepareForManyFrames(int threads = 0);
 
  private:
   const Volume& volume_;

@@ -32,6 +32,10 @@
 
 namespace voxray {
 
+// The worker count a caller's `threads` asks for: itself when positive, else every hardware
+// thread. The renderer's frames and the builders it calls (cell mask, y-pair copy) all count so.
+inline int workerCount(int threads) { return threads > 0 ? threads : tbb::this_task_arena::max_concurrency(); }
+
 // Runs body(piece) over pieces covering range on arena's threads (the caller's included) and
 // returns when every piece is done.
 template <typename Range, typename Body>

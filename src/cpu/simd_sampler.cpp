@@ -874,7 +874,7 @@ bool simdSupports(const Volume& volume) {
   return type_ok && volume.byteCount() < (std::size_t(1) << 31) && volume.byteCount() >= 4;
 }
 
-YPairCopy yPairs(const Volume& volume) {
+YPairCopy yPairs(const Volume& volume, int threads) {
   YPairCopy pairs;
   const std::size_t nx = volume.dims[0], ny = volume.dims[1], nz = volume.dims[2];
   // The gathers take signed 32-bit byte offsets: twice the voxel count must fit (1 G voxels).
@@ -884,10 +884,10 @@ YPairCopy yPairs(const Volume& volume) {
   pairs.bytes.reset(new std::uint8_t[pairs.byte_count]);
   std::fill_n(pairs.bytes.get() + pairs.byte_count - 4, 4, std::uint8_t(0));
   const std::uint8_t* v = reinterpret_cast<const std::uint8_t*>(volume.data.data());
-  // By planes on every thread: most of the time is the kernel's first touch of each page
+  // By planes on the caller's threads: most of the time is the kernel's first touch of each page
   // (the brain's 70 MB took ~70 ms on one thread, zeroed first). parallelFor, as the renderer's
   // tiles, so that ThreadSanitizer builds check the planes' writes, not TBB's scheduler.
-  tbb::task_arena arena;
+  tbb::task_arena arena(workerCount(threads));
   parallelFor(arena, tbb::blocked_range<std::size_t>(0, nz), [&](const tbb::blocked_range<std::size_t>& planes) {
     for (std::size_t z = planes.begin(); z < planes.end(); ++z)
       for (std::size_t y = 0; y < ny; ++y) {

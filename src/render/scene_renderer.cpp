@@ -29,7 +29,7 @@ SceneRenderer::SceneRenderer(const Volume& volume, RendererKind kind, int thread
     gl_->renderer.setVolume(volume_);
   } else {
     cpu_.emplace(volume_);
-    if (pictures > 1) cpu_->prepareForManyFrames();
+    if (pictures > 1) cpu_->prepareForManyFrames(threads_);
   }
 }
 
