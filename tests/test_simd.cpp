@@ -8,6 +8,7 @@
 #include <limits>
 #include <random>
 
+#include "core/memory_budget.h"
 #include "cpu/cell_mask.h"
 #include "cpu/sampler.h"
 #include "cpu/simd_sampler.h"
@@ -427,6 +428,19 @@ TEST(Simd, YPairCopyGivesTheSameNumbersAsTheVolume) {
 
 // The renderer with its y-pair copy (kept for many frames) makes the picture the one-shot
 // renderer makes from the volume itself, in every mode that samples through the kernels.
+// The copy is held beside the voxels, so the two together must fit the memory budget (as the GL
+// renderer's converted copy must); without it the renderer reads the volume, the same picture.
+TEST(Simd, TheYPairCopyKeepsToTheMemoryBudget) {
+  std::mt19937 rng(3);
+  const Volume v = randomVolume<std::uint8_t>({40, 36, 30}, rng);
+  const std::uint64_t both = 3 * std::uint64_t(v.data.size()) + 4;
+  setMemoryBudget(both - 1);
+  EXPECT_TRUE(yPairs(v).empty()) << "one byte over the budget";
+  setMemoryBudget(both);
+  EXPECT_FALSE(yPairs(v).empty()) << "within the budget";
+  setMemoryBudget(0);
+}
+
 TEST(Simd, ARendererPreparedForManyFramesGivesTheSamePicture) {
   Volume fast, unused;
   ASSERT_NO_FATAL_FAILURE((kernelAndScalarPair<std::uint8_t, std::int32_t>({26, 22, 20}, 255.0, fast, unused)));

@@ -15,6 +15,7 @@
 #include <hwy/contrib/math/math-inl.h>
 
 #include "core/error.h"
+#include "core/memory_budget.h"
 #include "cpu/parallel.h"
 #include "cpu/simd_sampler.h"
 
@@ -880,7 +881,12 @@ YPairCopy yPairs(const Volume& volume, int threads) {
   // The gathers take signed 32-bit byte offsets: twice the voxel count must fit (1 G voxels).
   const bool offsets_fit = 2 * volume.data.size() + 4 < (std::size_t(1) << 31);
   if (volume.type != ScalarType::u8 || nx < 2 || !simdSupports(volume) || !offsets_fit) return pairs;
-  pairs.byte_count = 2 * volume.data.size() + 4;
+  // A copy of the voxels held beside them: both must fit the memory budget (core/memory_budget.h),
+  // as the GL renderer's converted copy must. Without it the sampler reads the volume itself:
+  // the same numbers, a few per cent slower.
+  const std::size_t copy_bytes = 2 * volume.data.size() + 4;
+  if (!overBudget(volume.data.size() + copy_bytes).empty()) return pairs;
+  pairs.byte_count = copy_bytes;
   pairs.bytes.reset(new std::uint8_t[pairs.byte_count]);
   std::fill_n(pairs.bytes.get() + pairs.byte_count - 4, 4, std::uint8_t(0));
   const std::uint8_t* v = reinterpret_cast<const std::uint8_t*>(volume.data.data());

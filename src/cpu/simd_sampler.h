@@ -39,7 +39,8 @@ struct YPairCopy {
   bool empty() const { return byte_count == 0; }
   const std::uint8_t* data() const { return bytes.get(); }
 };
-// Built on `threads` threads (<= 0: every hardware thread).
+// Built on `threads` threads (<= 0: every hardware thread). Empty where the volume and the copy
+// together would exceed the memory budget (core/memory_budget.h).
 YPairCopy yPairs(const Volume& volume, int threads = 0);
 
 // Whether `volume` can use the vectorised path: uint8, uint16, int16 or float32 voxels,
