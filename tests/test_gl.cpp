@@ -125,6 +125,37 @@ TEST_F(Gl, MipAndMinipStopAtTheVolumesExtremes) {
   }
 }
 
+// A ray that leaves the brick grid across one face stays in the edge bricks' half-voxel shell
+// beyond the last voxel centre, where it still crosses bricks along the other axes: the shader's
+// MIP brick walk must go on through them, as the CPU's does. Here rays graze the x = 0 face (a
+// fiftieth of a voxel in x a voxel in y), whose voxels are dim except for a bright stretch far
+// along y: a ray that leaves the grid at y = 18 (the pixel column at x = 0.375) stays in the
+// shell past y = 43. The walk that took the rest of such a ray for one dim brick missed it.
+TEST_F(Gl, MipWalksOnThroughTheBricksOfTheEdgeShell) {
+  Volume v = proceduralVolume({24, 48, 16}, [](int i, int j, int) { return i == 0 && j >= 32 && j < 44 ? 250.0f : 10.0f; });
+  const glm::dmat4 world = v.worldFromIndex();
+  Scene s;
+  s.render.mode = RenderMode::mip;
+  s.render.jitter = false;
+  s.tf.range = glm::dvec2(0.0, 250.0);
+  s.tf.color_points = {{0.0, 0, 0, 0}, {250.0, 1, 1, 1}};
+  s.tf.opacity_points = {{0.0, 1.0}, {250.0, 1.0}};
+  s.image.width = 64;
+  s.image.height = 16;
+  const glm::dvec3 target(world * glm::dvec4(0.0, 24.0, 8.0, 1.0));
+  const glm::dvec3 along = glm::normalize(glm::dvec3(world * glm::dvec4(-0.02, 1.0, 0.0, 0.0)));
+  s.camera.projection = Projection::orthographic;
+  s.camera.target = target;
+  s.camera.position = target - 200.0 * along;
+  s.camera.up = {0.0, 0.0, 1.0};
+  s.camera.ortho_height = 4.0;  // pixels a quarter voxel apart
+  const auto cpu = toRgba8(render(v, s));
+  int bright = 0;
+  for (std::size_t i = 0; i < cpu.size(); i += 4) bright += cpu[i] > 200;
+  ASSERT_GT(bright, 10) << "the grazing rays must reach the bright stretch";
+  EXPECT_GE(psnr(cpu, toRgba8(renderGl(v, s))), 40.0);
+}
+
 TEST_F(Gl, BeerLambertThroughConstantBlock) {
   Volume v = proceduralVolume({16, 8, 8}, [](int, int, int) { return 1.0f; });
   Scene s;

@@ -175,13 +175,6 @@ float brickExit(ivec3 b) {
 // The t of lattice sample k.
 float sampleT(int k, float j) { return g_t0 + (float(k) + j) * P.dims.w; }
 
-// The range of the brick holding the point at t (MIP and MinIP), and the t where the ray leaves it.
-vec2 brickRangeAt(float t, out float tExit) {
-  ivec3 b = brickOf(g_origin + t * g_dir);
-  tExit = brickExit(b);
-  return texelFetch(u_brickRange, b, 0).rg;
-}
-
 // The index of the first sample at or past tExit, and at least k + 1.
 int firstSampleAfter(float tExit, int k, float j) {
   float next = ceil((tExit - g_t0) / P.dims.w - j);
@@ -293,6 +286,83 @@ bool fold(float t, inout float lo, inout float hi, inout float sum, inout int sk
   return !(kMode == kModeMip ? hi >= P.dataRange.y : kMode == kModeMinip && lo <= P.dataRange.x);
 }
 
+// The index of the first sample at or past t, clamped to [0, n] (t may be infinite).
+int sampleAtOrPast(float t, float j, int n) { return int(clamp(ceil((t - g_t0) / P.dims.w - j), 0.0, float(n))); }
+
+// MIP and MinIP: the bricks a ray crosses, front to back from its first sample's brick, by a 3D
+// DDA (one step a brick; finding each brick from a sample's position took the exit's three axes
+// and a division for the next sample). The current brick spans [tEnter, tExit): from
+// -infinity for the first brick, to +infinity for the last.
+struct BrickWalk {
+  ivec3 brick, stepDir, bricks;
+  vec3 tNext, tDelta;  // per axis: the next boundary crossed, and the t between boundaries
+  int axis;            // the axis of the next crossing
+  float tEnter, tExit;
+  bool last;
+};
+
+// The current brick's exit: its first crossing that leads to another brick before t1. Where the
+// grid ends on an axis the ray stays in the edge bricks' shell along it (their half voxel beyond
+// the last centre), still crossing the other axes, as the CPU's DDA does.
+void walkFindExit(inout BrickWalk w) {
+  for (;;) {
+    w.axis = w.tNext.x <= w.tNext.y && w.tNext.x <= w.tNext.z ? 0 : (w.tNext.y <= w.tNext.z ? 1 : 2);
+    w.tExit = w.tNext[w.axis];
+    w.last = !(w.tExit < g_t1);
+    if (w.last) {
+      w.tExit = 1.0 / 0.0;
+      return;
+    }
+    int next = w.brick[w.axis] + w.stepDir[w.axis];
+    if (next >= 0 && next < w.bricks[w.axis]) return;
+    w.tNext[w.axis] = 1.0 / 0.0;
+  }
+}
+
+BrickWalk walkStart(float j) {
+  BrickWalk w;
+  w.brick = brickOf(g_origin + sampleT(0, j) * g_dir);
+  w.bricks = textureSize(u_brickRange, 0);
+  for (int a = 0; a < 3; ++a) {
+    float d = g_dir[a];
+    w.stepDir[a] = d > 0.0 ? 1 : -1;
+    w.tNext[a] = d == 0.0 ? 1.0 / 0.0 : (float((d > 0.0 ? w.brick[a] + 1 : w.brick[a]) << kBrickShift) - g_origin[a]) * g_invDir[a];
+    w.tDelta[a] = d == 0.0 ? 1.0 / 0.0 : float(1 << kBrickShift) * abs(g_invDir[a]);
+  }
+  w.tEnter = -1.0 / 0.0;
+  walkFindExit(w);
+  return w;
+}
+
+void walkOn(inout BrickWalk w) {  // to the next brick; not after the last
+  w.brick[w.axis] += w.stepDir[w.axis];
+  w.tNext[w.axis] += w.tDelta[w.axis];
+  w.tEnter = w.tExit;
+  walkFindExit(w);
+}
+
+// A brick's key for MIP (its maximum) or MinIP (minus its minimum): larger may change the result more.
+float extremeKey(ivec3 brick, bool mip) {
+  vec2 range = texelFetch(u_brickRange, brick, 0).rg;
+  return mip ? range.y : -range.x;
+}
+
+// [tBegin, tEnd): the ray's brick with the largest key (the first of equal ones).
+void brightestBrick(float j, bool mip, out float tBegin, out float tEnd) {
+  float best = -1.0 / 0.0;
+  tBegin = 0.0;
+  tEnd = 0.0;
+  for (BrickWalk w = walkStart(j);; walkOn(w)) {
+    float key = extremeKey(w.brick, mip);
+    if (key > best) {
+      best = key;
+      tBegin = w.tEnter;
+      tEnd = w.tExit;
+    }
+    if (w.last) break;
+  }
+}
+
 vec4 reduce(float j) {
   int n = sampleCount(j);
   if (n == 0) return vec4(0.0);
@@ -309,38 +379,30 @@ vec4 reduce(float j) {
   int firstBegin = 0, firstEnd = 0;  // the samples [firstBegin, firstEnd) taken first
   bool goOn = true;
   if (leap) {
-    float best = -1.0 / 0.0;
-    for (int k = 0; k < n;) {
-      float tExit;
-      vec2 range = brickRangeAt(sampleT(k, j), tExit);
-      int next = firstSampleAfter(tExit, k, j);
-      float key = mip ? range.y : -range.x;
-      if (key > best) {
-        best = key;
-        firstBegin = k;
-        firstEnd = min(next, n);
-      }
-      k = next;
-    }
+    float tBegin, tEnd;
+    brightestBrick(j, mip, tBegin, tEnd);
+    firstBegin = sampleAtOrPast(tBegin, j, n);
+    firstEnd = sampleAtOrPast(tEnd, j, n);
     for (int k = firstBegin; goOn && k < firstEnd; ++k) goOn = fold(sampleT(k, j), lo, hi, sum, skipped);
   }
-  float brickEnd = -1.0;
-  for (int k = 0; goOn && k < n; ++k) {
-    if (k >= firstBegin && k < firstEnd) {  // taken first
-      k = firstEnd - 1;
-      continue;
-    }
-    float t = sampleT(k, j);
-    if (leap && t >= brickEnd) {
-      float tExit;
-      vec2 range = brickRangeAt(t, tExit);
-      if (mip ? range.y <= hi : range.x >= lo) {
-        k = firstSampleAfter(tExit, k, j) - 1;
-        continue;
+  if (leap) {
+    // Then front to back, brick by brick: the samples of each brick that can still pass the
+    // running extreme, less those taken first. A sample that rounding gives to a neighbour lies
+    // within the brick's one-voxel apron, which its range covers.
+    for (BrickWalk w = walkStart(j); goOn; walkOn(w)) {
+      if (extremeKey(w.brick, mip) > (mip ? hi : -lo)) {
+        for (int k = sampleAtOrPast(w.tEnter, j, n), end = sampleAtOrPast(w.tExit, j, n); goOn && k < end; ++k) {
+          if (k >= firstBegin && k < firstEnd) {  // taken first
+            k = firstEnd - 1;
+            continue;
+          }
+          goOn = fold(sampleT(k, j), lo, hi, sum, skipped);
+        }
       }
-      brickEnd = tExit;
+      if (w.last) break;
     }
-    goOn = fold(t, lo, hi, sum, skipped);
+  } else {
+    for (int k = 0; goOn && k < n; ++k) goOn = fold(sampleT(k, j), lo, hi, sum, skipped);
   }
   if (skipped == n) return vec4(0.0);  // no finite sample: transparent (the CPU's mean is NaN)
   float v = kMode == kModeMip ? hi : kMode == kModeMinip ? lo : sum / float(n - skipped);
