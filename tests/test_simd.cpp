@@ -429,7 +429,8 @@ TEST(Simd, YPairCopyGivesTheSameNumbersAsTheVolume) {
 // The renderer with its y-pair copy (kept for many frames) makes the picture the one-shot
 // renderer makes from the volume itself, in every mode that samples through the kernels.
 // The copy is held beside the voxels, so the two together must fit the memory budget (as the GL
-// renderer's converted copy must); without it the renderer reads the volume, the same picture.
+// renderer's converted copy must). Without it the renderer reads the volume: the same numbers,
+// as Simd.YPairCopyGivesTheSameNumbersAsTheVolume checks.
 TEST(Simd, TheYPairCopyKeepsToTheMemoryBudget) {
   std::mt19937 rng(3);
   const Volume v = randomVolume<std::uint8_t>({40, 36, 30}, rng);

@@ -292,21 +292,21 @@ class Marcher {
   template <typename Visit>
   [[gnu::always_inline]] std::uint64_t forEachKeptRun(const IndexRay& ray, float j, int n, int longest, bool skip,
                                                        Visit&& visit) const {
-    auto keep = [this](std::size_t b) { return occupied(b); };
     float brick_end = skip ? -1.0f : std::numeric_limits<float>::infinity();
     std::uint64_t taken = 0;
     for (int k = 0; k < n;) {
       float t = sampleT(ray, k, j);
       if (t >= brick_end) {
         glm::vec3 pos = ray.origin + t * ray.direction;
-        if (!keep(brickAt(pos))) {
-          k = firstSampleAfter(ray, nextBrickEntry(ray, pos, [&](std::size_t b, float) { return keep(b); }), k, j);
+        if (!occupied(brickAt(pos))) {
+          k = firstSampleAfter(ray, nextBrickEntry(ray, pos, [this](std::size_t b, float) { return occupied(b); }), k, j);
           continue;
         }
         // The walk goes no further than this run can reach: an isosurface or an opaque
         // composite ray usually ends within it, and the next run walks on from there.
         const float t_reach = sampleT(ray, k + longest, j);
-        brick_end = nextBrickEntry(ray, pos, [&](std::size_t b, float t_entry) { return t_entry >= t_reach || !keep(b); });
+        brick_end =
+            nextBrickEntry(ray, pos, [&](std::size_t b, float t_entry) { return t_entry >= t_reach || !occupied(b); });
       }
       int end = runEnd(ray, k, n, longest, brick_end, j);
       bool go_on = visit(k, end);

@@ -686,6 +686,10 @@ void MakePrimaryRays(const RenderParams& p, int x0, int y, int count, PrimaryRay
   const bool perspective = p.cameraPosition.w == 0.0f;
   const float infinity = std::numeric_limits<float>::infinity();
   const glm::mat4& m = p.indexFromWorld;
+  // a·v0 + b·v1 + c·v2, the same sums for the directions' rows and the clip planes.
+  auto dot3 = [&](float a, float b, float c, const VF v[3]) HWY_ATTR {
+    return hn::Add(hn::Add(hn::Mul(hn::Set(df, a), v[0]), hn::Mul(hn::Set(df, b), v[1])), hn::Mul(hn::Set(df, c), v[2]));
+  };
   for (int i = 0; i < count; i += lanes) {
     const auto x = hn::ConvertTo(df, hn::Add(hn::Iota(di, 0), hn::Set(di, x0 + i)));
     const auto u = hn::Sub(hn::Mul(hn::Div(hn::Add(x, hn::Set(df, 0.5f)), hn::Set(df, float(p.image.x))), hn::Set(df, 2.0f)),
@@ -717,8 +721,7 @@ void MakePrimaryRays(const RenderParams& p, int x0, int y, int count, PrimaryRay
     for (int r = 0; r < 3; ++r) {
       io[r] = hn::Add(hn::Add(hn::Mul(hn::Set(df, m[0][r]), o[0]), hn::Mul(hn::Set(df, m[1][r]), o[1])),
                       hn::Add(hn::Mul(hn::Set(df, m[2][r]), o[2]), hn::Set(df, m[3][r])));
-      id[r] = hn::Add(hn::Add(hn::Mul(hn::Set(df, m[0][r]), d[0]), hn::Mul(hn::Set(df, m[1][r]), d[1])),
-                      hn::Mul(hn::Set(df, m[2][r]), d[2]));
+      id[r] = dot3(m[0][r], m[1][r], m[2][r], d);
     }
     // Slab test against the volume box; a ray parallel to a slab is in it or misses the box.
     auto t0 = hn::Zero(df), t1 = hn::Set(df, infinity);
@@ -734,11 +737,8 @@ void MakePrimaryRays(const RenderParams& p, int x0, int y, int count, PrimaryRay
     // Each clip plane keeps the side where a·i + b·j + c·k + d < 0.
     for (int k = 0; k < p.mode.z; ++k) {
       const glm::vec4& plane = p.clipPlanes[k];
-      const auto at_origin = hn::Add(hn::Add(hn::Add(hn::Mul(hn::Set(df, plane.x), io[0]), hn::Mul(hn::Set(df, plane.y), io[1])),
-                                             hn::Mul(hn::Set(df, plane.z), io[2])),
-                                     hn::Set(df, plane.w));
-      const auto slope = hn::Add(hn::Add(hn::Mul(hn::Set(df, plane.x), id[0]), hn::Mul(hn::Set(df, plane.y), id[1])),
-                                 hn::Mul(hn::Set(df, plane.z), id[2]));
+      const auto at_origin = hn::Add(dot3(plane.x, plane.y, plane.z, io), hn::Set(df, plane.w));
+      const auto slope = dot3(plane.x, plane.y, plane.z, id);
       const auto zero = hn::Zero(df);
       const auto parallel = hn::Eq(slope, zero);
       const auto t = hn::Div(hn::Neg(at_origin), slope);

@@ -162,22 +162,23 @@ const int kBrickShift = 3;
 // the CPU marcher's arithmetic: the brick holding pos, and the t where the ray leaves it.
 ivec3 brickOf(vec3 pos) { return ivec3(clamp(pos, vec3(0.0), P.dims.xyz - 1.0)) >> kBrickShift; }
 
-float brickExit(ivec3 b) {
-  float tExit = 1.0 / 0.0;
-  for (int a = 0; a < 3; ++a) {
-    float d = g_dir[a];
-    if (d > 0.0) tExit = min(tExit, (float((b[a] + 1) << kBrickShift) - g_origin[a]) * g_invDir[a]);
-    else if (d < 0.0) tExit = min(tExit, (float(b[a] << kBrickShift) - g_origin[a]) * g_invDir[a]);
-  }
-  return tExit;
+// The t where the ray leaves brick b across axis a (infinity where it runs parallel to it).
+float crossingT(ivec3 b, int a) {
+  float d = g_dir[a];
+  if (d == 0.0) return 1.0 / 0.0;
+  return (float((d > 0.0 ? b[a] + 1 : b[a]) << kBrickShift) - g_origin[a]) * g_invDir[a];
 }
 
-// The t of lattice sample k.
+float brickExit(ivec3 b) { return min(crossingT(b, 0), min(crossingT(b, 1), crossingT(b, 2))); }
+
+// The t of lattice sample k, and the index of the first sample at or past t (as a float: it
+// may be negative or huge), as the CPU marcher's sampleT and latticeIndexAtOrPast.
 float sampleT(int k, float j) { return g_t0 + (float(k) + j) * P.dims.w; }
+float latticeIndexAtOrPast(float t, float j) { return ceil((t - g_t0) / P.dims.w - j); }
 
 // The index of the first sample at or past tExit, and at least k + 1.
 int firstSampleAfter(float tExit, int k, float j) {
-  float next = ceil((tExit - g_t0) / P.dims.w - j);
+  float next = latticeIndexAtOrPast(tExit, j);
   return next > float(k) ? int(min(next, 1e8)) : k + 1;
 }
 
@@ -194,7 +195,7 @@ int skipFrom(vec3 pos, int k, float j, inout float brickEnd) {
 }
 
 int sampleCount(float j) {
-  float n = ceil((g_t1 - g_t0) / P.dims.w - j);
+  float n = latticeIndexAtOrPast(g_t1, j);
   return n > 0.0 ? int(min(n, 1e8)) : 0;
 }
 
@@ -286,8 +287,15 @@ bool fold(float t, inout float lo, inout float hi, inout float sum, inout int sk
   return !(kMode == kModeMip ? hi >= P.dataRange.y : kMode == kModeMinip && lo <= P.dataRange.x);
 }
 
+// Folds samples [k0, k1) in; false once the result cannot change.
+bool foldSamples(int k0, int k1, float j, inout float lo, inout float hi, inout float sum, inout int skipped) {
+  bool goOn = true;
+  for (int k = k0; goOn && k < k1; ++k) goOn = fold(sampleT(k, j), lo, hi, sum, skipped);
+  return goOn;
+}
+
 // The index of the first sample at or past t, clamped to [0, n] (t may be infinite).
-int sampleAtOrPast(float t, float j, int n) { return int(clamp(ceil((t - g_t0) / P.dims.w - j), 0.0, float(n))); }
+int sampleAtOrPast(float t, float j, int n) { return int(clamp(latticeIndexAtOrPast(t, j), 0.0, float(n))); }
 
 // MIP and MinIP: the bricks a ray crosses, front to back from its first sample's brick, by a 3D
 // DDA (one step a brick; finding each brick from a sample's position took the exit's three axes
@@ -324,10 +332,9 @@ BrickWalk walkStart(float j) {
   w.brick = brickOf(g_origin + sampleT(0, j) * g_dir);
   w.bricks = textureSize(u_brickRange, 0);
   for (int a = 0; a < 3; ++a) {
-    float d = g_dir[a];
-    w.stepDir[a] = d > 0.0 ? 1 : -1;
-    w.tNext[a] = d == 0.0 ? 1.0 / 0.0 : (float((d > 0.0 ? w.brick[a] + 1 : w.brick[a]) << kBrickShift) - g_origin[a]) * g_invDir[a];
-    w.tDelta[a] = d == 0.0 ? 1.0 / 0.0 : float(1 << kBrickShift) * abs(g_invDir[a]);
+    w.stepDir[a] = g_dir[a] > 0.0 ? 1 : -1;
+    w.tNext[a] = crossingT(w.brick, a);
+    w.tDelta[a] = g_dir[a] == 0.0 ? 1.0 / 0.0 : float(1 << kBrickShift) * abs(g_invDir[a]);
   }
   w.tEnter = -1.0 / 0.0;
   walkFindExit(w);
@@ -376,33 +383,25 @@ vec4 reduce(float j) {
   // minimum) come first, found by a walk over the ray's bricks that takes no sample: front to
   // back the maximum grows slowly and most bricks before the brightest are sampled. The order
   // does not change a maximum. (The CPU marcher does the same for the first ray of a tile row.)
-  int firstBegin = 0, firstEnd = 0;  // the samples [firstBegin, firstEnd) taken first
-  bool goOn = true;
   if (leap) {
     float tBegin, tEnd;
     brightestBrick(j, mip, tBegin, tEnd);
-    firstBegin = sampleAtOrPast(tBegin, j, n);
-    firstEnd = sampleAtOrPast(tEnd, j, n);
-    for (int k = firstBegin; goOn && k < firstEnd; ++k) goOn = fold(sampleT(k, j), lo, hi, sum, skipped);
-  }
-  if (leap) {
+    int firstBegin = sampleAtOrPast(tBegin, j, n), firstEnd = sampleAtOrPast(tEnd, j, n);  // taken first
+    bool goOn = foldSamples(firstBegin, firstEnd, j, lo, hi, sum, skipped);
     // Then front to back, brick by brick: the samples of each brick that can still pass the
-    // running extreme, less those taken first. A sample that rounding gives to a neighbour lies
-    // within the brick's one-voxel apron, which its range covers.
+    // running extreme, less those taken first (the brick's samples before them, then after).
+    // A sample that rounding gives to a neighbour lies within the brick's one-voxel apron,
+    // which its range covers.
     for (BrickWalk w = walkStart(j); goOn; walkOn(w)) {
       if (extremeKey(w.brick, mip) > (mip ? hi : -lo)) {
-        for (int k = sampleAtOrPast(w.tEnter, j, n), end = sampleAtOrPast(w.tExit, j, n); goOn && k < end; ++k) {
-          if (k >= firstBegin && k < firstEnd) {  // taken first
-            k = firstEnd - 1;
-            continue;
-          }
-          goOn = fold(sampleT(k, j), lo, hi, sum, skipped);
-        }
+        int begin = sampleAtOrPast(w.tEnter, j, n), end = sampleAtOrPast(w.tExit, j, n);
+        goOn = foldSamples(begin, min(end, firstBegin), j, lo, hi, sum, skipped) &&
+               foldSamples(max(begin, firstEnd), end, j, lo, hi, sum, skipped);
       }
       if (w.last) break;
     }
   } else {
-    for (int k = 0; goOn && k < n; ++k) goOn = fold(sampleT(k, j), lo, hi, sum, skipped);
+    foldSamples(0, n, j, lo, hi, sum, skipped);
   }
   if (skipped == n) return vec4(0.0);  // no finite sample: transparent (the CPU's mean is NaN)
   float v = kMode == kModeMip ? hi : kMode == kModeMinip ? lo : sum / float(n - skipped);
