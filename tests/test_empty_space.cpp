@@ -7,6 +7,7 @@
 
 #include "core/empty_space.h"
 #include "core/image.h"
+#include "cpu/simd_sampler.h"
 #include "test_support.h"
 
 using namespace voxray;
@@ -150,22 +151,23 @@ TEST(EmptySpace, MipTakesTheBrightestBrickFirstWithTheSameResult) {
   }
 }
 
-// After the first ray of a tile row, MIP and MinIP take first the samples where the previous
-// ray found its extreme, then front to back what can still pass it. Blobs of random
-// brightness at random depths, seen in perspective with jitter, so that neighbouring rays find
-// their extremes in other bricks and at other depths: every pixel must be that of taking every
-// sample.
-TEST(EmptySpace, MipAndMinipFromTheNeighboursExtremeGiveTheSameResult) {
-  std::mt19937 rng(17);
-  std::uniform_real_distribution<double> centre(4.0, 60.0), radius(2.0, 7.0), level(20.0, 100.0);
+// Blobs of random brightness at random depths in a volume of `dims`, seen from `eye` in
+// perspective with jitter, so that neighbouring rays find their extremes in other bricks and at
+// other depths: every MIP and MinIP pixel with skipping must be that of taking every sample.
+void expectSkippedExtremesAreExact(std::array<std::int64_t, 3> dims, glm::dvec3 eye, double fov_deg, int width, int height,
+                                   unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> along_x(4.0, double(dims[0]) - 4.0), along_y(4.0, double(dims[1]) - 4.0),
+      along_z(4.0, double(dims[2]) - 4.0);
+  std::uniform_real_distribution<double> radius(2.0, 7.0), level(20.0, 100.0);
   struct Blob {
     double x, y, z, r, v;
   };
   std::vector<Blob> blobs(40);
-  for (Blob& b : blobs) b = {centre(rng), centre(rng) * 0.8, centre(rng) * 0.7, radius(rng), level(rng)};
+  for (Blob& b : blobs) b = {along_x(rng), along_y(rng), along_z(rng), radius(rng), level(rng)};
   std::uniform_real_distribution<float> noise(0.0f, 3.0f);
   for (RenderMode mode : {RenderMode::mip, RenderMode::minip}) {
-    Volume v = proceduralVolume({64, 52, 45}, [&](int i, int j, int k) {
+    Volume v = proceduralVolume(dims, [&](int i, int j, int k) {
       double value = 10.0;
       for (const Blob& b : blobs) {
         const double d = std::sqrt((i - b.x) * (i - b.x) + (j - b.y) * (j - b.y) + (k - b.z) * (k - b.z));
@@ -177,14 +179,15 @@ TEST(EmptySpace, MipAndMinipFromTheNeighboursExtremeGiveTheSameResult) {
     s.render.mode = mode;
     s.render.step = 0.5;
     s.render.jitter = true;
-    s.camera.position = {120.0, -70.0, 60.0};
-    s.camera.target = {32.0, 26.0, 22.0};
+    s.camera.position = eye;
+    s.camera.target = glm::dvec3(double(dims[0]), double(dims[1]), double(dims[2])) * 0.5 - 0.5;
     s.camera.up = {0.0, 0.0, 1.0};
+    s.camera.fov_deg = fov_deg;
     s.tf.range = glm::dvec2(0.0, 115.0);
     s.tf.color_points = {{0.0, 0, 0, 0}, {115.0, 1, 1, 1}};
     s.tf.opacity_points = {{0.0, 1.0}, {115.0, 1.0}};
-    s.image.width = 80;
-    s.image.height = 64;
+    s.image.width = width;
+    s.image.height = height;
     RenderStats all, skipped;
     Image a = renderWithSkipping(v, s, false, &all);
     Image b = renderWithSkipping(v, s, true, &skipped);
@@ -194,9 +197,26 @@ TEST(EmptySpace, MipAndMinipFromTheNeighboursExtremeGiveTheSameResult) {
       bright += mode == RenderMode::mip ? a.pixels[i].r > 0.5f : a.pixels[i].r < 0.6f;
     }
     EXPECT_EQ(differ, 0) << renderModeName(mode);
-    EXPECT_GT(bright, 300) << renderModeName(mode) << ": the blobs must be in view";
+    EXPECT_GT(bright, int(a.pixels.size()) / 17) << renderModeName(mode) << ": the blobs must be in view";
     EXPECT_LT(skipped.samples, all.samples * 9 / 10) << renderModeName(mode);
     std::printf("  %-5s blobs: samples %llu -> %llu\n", renderModeName(mode), (unsigned long long)all.samples,
                 (unsigned long long)skipped.samples);
   }
+}
+
+// After the first ray of a tile, MIP and MinIP take first the samples where a neighbouring ray
+// found its extreme, then front to back what can still pass it.
+TEST(EmptySpace, MipAndMinipFromTheNeighboursExtremeGiveTheSameResult) {
+  expectSkippedExtremesAreExact({64, 52, 45}, {120.0, -70.0, 60.0}, 30.0, 80, 64, 17);
+}
+
+// The rows of a tile after its first walk their bricks side by side (walkBricks), 64 bricks a
+// call: rays along a long volume cross more than 100 bricks each, and the outer rays graze its
+// faces, where the grid ends on one axis before the others. On every SIMD target (16, 8, 4 or
+// 1 rays a vector).
+TEST(EmptySpace, MipAndMinipWalkingRowsSideBySideGiveTheSameResult) {
+  forEachSimdTarget([](const char* target) {
+    SCOPED_TRACE(target);
+    expectSkippedExtremesAreExact({900, 20, 18}, {-60.0, 14.0, 12.0}, 2.5, 48, 40, 23);
+  });
 }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -170,6 +171,23 @@ class Marcher {
   void addTile(int x0, int x1, int y0, int y1, int frame, Image& sum, std::uint64_t& samples) const {
     if (p_.mode.x == kModeIsosurface && simd_) return addIsosurfaceTile(x0, x1, y0, y1, frame, sum, samples);
     PrimaryRays rays;
+    // (The walk side by side keeps brick indices, twice them for the keys, in 32-bit lanes.)
+    if (skipping_ && (p_.mode.x == kModeMip || p_.mode.x == kModeMinip) && grid_.range.size() < (std::size_t(1) << 30)) {
+      // MIP and MinIP with skipping, in strips of kPrimaryRayBatch columns: after a strip's first
+      // row, the rays of each row walk their bricks side by side, from the guesses of the row
+      // above (column_hints).
+      for (int strip = x0; strip < x1; strip += kPrimaryRayBatch) {
+        const int strip_end = std::min(x1, strip + kPrimaryRayBatch);
+        ExtremeHint column_hints[kPrimaryRayBatch];
+        ExtremeHint hint;  // from ray to ray along the strip's first row
+        forEachRayOfRow(strip, strip_end, y0, rays, [&](int x, const IndexRay& ray) {
+          sum.at(x, y0) += pixel(ray, x, y0, frame, samples, hint);
+          column_hints[x - strip] = hint;
+        });
+        for (int y = y0 + 1; y < y1; ++y) addExtremeRow(strip, strip_end - strip, y, frame, rays, column_hints, sum, samples);
+      }
+      return;
+    }
     for (int y = y0; y < y1; ++y) {
       ExtremeHint hint;  // from ray to ray along the row
       forEachRayOfRow(x0, x1, y, rays, [&](int x, const IndexRay& ray) { sum.at(x, y) += pixel(ray, x, y, frame, samples, hint); });
@@ -212,6 +230,37 @@ class Marcher {
     float next = latticeIndexAtOrPast(ray, t_exit, j);
     return next > float(k) ? int(std::min(next, 1e8f)) : k + 1;
   }
+  // The DDA's start in the brick holding `pos`: per axis the t of the next boundary, the t
+  // between boundaries, the step of the brick index, and how many bricks are left before the
+  // grid ends; and the brick's index. The scalar walk (nextBrickEntry) and the rows' walk side by
+  // side (walkBricks) start from it.
+  struct DdaStart {
+    float next[3], delta[3];
+    std::ptrdiff_t index_step[3];
+    int left[3];
+    std::ptrdiff_t index;
+  };
+  [[gnu::always_inline]] DdaStart ddaStart(const IndexRay& ray, glm::vec3 pos) const {
+    const float infinity = std::numeric_limits<float>::infinity();
+    glm::vec3 c = sampler_.clampToCentres(pos);
+    glm::ivec3 b(int(c.x) >> kBrickShift, int(c.y) >> kBrickShift, int(c.z) >> kBrickShift);
+    DdaStart start;
+    const std::ptrdiff_t stride[3] = {1, grid_.bricks.x, std::ptrdiff_t(grid_.bricks.x) * grid_.bricks.y};
+    for (int a = 0; a < 3; ++a) {
+      float d = ray.direction[a];
+      start.index_step[a] = d > 0.0f ? stride[a] : -stride[a];
+      start.left[a] = d > 0.0f ? grid_.bricks[a] - 1 - b[a] : b[a];
+      if (d == 0.0f) {
+        start.next[a] = start.delta[a] = infinity;
+        continue;
+      }
+      float boundary = float((d > 0.0f ? b[a] + 1 : b[a]) << kBrickShift);
+      start.next[a] = (boundary - ray.origin[a]) * ray.inverse_direction[a];
+      start.delta[a] = float(kBrickSize) * std::abs(ray.inverse_direction[a]);
+    }
+    start.index = std::ptrdiff_t(grid_.index(b));
+    return start;
+  }
   // From a brick to skip (the one holding `pos`), walks the bricks the ray passes through
   // (3D DDA: one compare and add per brick, no division) to the first one for which
   // stop(brick index, t where the ray enters it) holds (occupied; for MIP, able to raise
@@ -224,30 +273,13 @@ class Marcher {
   template <typename Stop>
   float nextBrickEntry(const IndexRay& ray, glm::vec3 pos, Stop&& stop) const {
     const float infinity = std::numeric_limits<float>::infinity();
-    glm::vec3 c = sampler_.clampToCentres(pos);
-    glm::ivec3 b(int(c.x) >> kBrickShift, int(c.y) >> kBrickShift, int(c.z) >> kBrickShift);
-    // Per axis: the t of the next boundary, the t between boundaries, the step of the
-    // brick index, and how many bricks are left before the grid ends. Kept in scalars,
-    // not indexed arrays, so that the walk stays in registers.
-    float next[3], delta[3];
-    std::ptrdiff_t index_step[3];
-    int left[3];
-    const std::ptrdiff_t stride[3] = {1, grid_.bricks.x, std::ptrdiff_t(grid_.bricks.x) * grid_.bricks.y};
-    for (int a = 0; a < 3; ++a) {
-      float d = ray.direction[a];
-      index_step[a] = d > 0.0f ? stride[a] : -stride[a];
-      left[a] = d > 0.0f ? grid_.bricks[a] - 1 - b[a] : b[a];
-      if (d == 0.0f) {
-        next[a] = delta[a] = infinity;
-        continue;
-      }
-      float boundary = float((d > 0.0f ? b[a] + 1 : b[a]) << kBrickShift);
-      next[a] = (boundary - ray.origin[a]) * ray.inverse_direction[a];
-      delta[a] = float(kBrickSize) * std::abs(ray.inverse_direction[a]);
-    }
-    float tx = next[0], ty = next[1], tz = next[2];
-    int lx = left[0], ly = left[1], lz = left[2];
-    std::ptrdiff_t index = std::ptrdiff_t(grid_.index(b));
+    // Kept in scalars, not indexed arrays, so that the walk stays in registers.
+    const DdaStart start = ddaStart(ray, pos);
+    const float delta[3] = {start.delta[0], start.delta[1], start.delta[2]};
+    const std::ptrdiff_t index_step[3] = {start.index_step[0], start.index_step[1], start.index_step[2]};
+    float tx = start.next[0], ty = start.next[1], tz = start.next[2];
+    int lx = start.left[0], ly = start.left[1], lz = start.left[2];
+    std::ptrdiff_t index = start.index;
     // Crosses into the next brick along one axis; false where the grid ends there (the
     // half-voxel shell outside the voxel centres belongs to the edge bricks).
     auto cross = [&](float& t, int& left_on_axis, float step_t, std::ptrdiff_t step_index) {
@@ -340,23 +372,27 @@ class Marcher {
   // Front to back from the start, the maximum grows slowly and most bricks before the brightest
   // are sampled.
   //
-  // Where to start: after the first ray of a tile row, the t interval of the run of samples (up
-  // to 64) that last raised the previous ray's extreme (ExtremeHint): neighbouring rays cross
-  // nearly the same bricks at nearly the same t. The first ray of a row starts with its brick of
-  // the highest maximum (the lowest minimum), found by one walk over its bricks.
+  // Where to start (the guess): the t interval of the run of samples (up to 64) that last raised
+  // a neighbouring ray's extreme (ExtremeHint): neighbouring rays cross nearly the same bricks at
+  // nearly the same t. Along the first row of a tile, the ray before in the row; along the other
+  // rows, the ray above. The first ray of a tile starts with its brick of the highest maximum
+  // (the lowest minimum), found by one walk over its bricks.
   //
-  // Then, front to back in one walk, every stretch of consecutive bricks that can still pass the
-  // extreme as it was when the stretch began, less the interval taken first, each stretch one
-  // call per up to kSimdRunMax samples (after the first interval few bricks pass, and a stretch
-  // is one call instead of one per brick). The samples of the lattice are shared out between
-  // the bricks by the t where the DDA enters each; a sample that rounding gives to a neighbour
-  // lies within the brick's one-voxel apron, which its range covers. Every sample that can pass
-  // the extreme is taken, once (the pieces share no sample). Calls run(k, end) until it returns
-  // false; returns the samples taken.
+  // Then, front to back, every stretch of consecutive bricks that can still pass the extreme,
+  // less the guess, each stretch one call per up to kSimdRunMax samples (after the guess few
+  // bricks pass, and a stretch is one call instead of one per brick). The samples of the lattice
+  // are shared out between the bricks by the t where the DDA enters each; a sample that rounding
+  // gives to a neighbour lies within the brick's one-voxel apron, which its range covers. Every
+  // sample that can pass the extreme is taken, once (the pieces share no sample). Along the first
+  // row of a tile each ray walks its bricks on its own, a stretch passing the extreme as it was
+  // when the stretch began (extremeFirst); along the other rows the rays of the row walk side by
+  // side (walkBricks: addExtremeRow), their stretches passing the extreme as it was after the
+  // guess, and a stretch whose bricks can no longer pass when the ray comes to it is dropped.
   //
   // Measured: taking the brightest brick first instead of front to back, chest 39.9 M → 23.4 M
   // samples; starting from the neighbour's interval instead of listing every brick of every ray
-  // (a third of a brain MIP frame), chest MIP −23 %, brain MIP −19 % (docs/RENDERING.md).
+  // (a third of a brain MIP frame), chest MIP −23 %, brain MIP −19 %; the rows' walks side by
+  // side (docs/RENDERING.md).
   //
   // Calls visit(brick, t_begin, t_end) for the bricks the ray crosses, front to back from the
   // one holding `first` (the first from t = -infinity, the last to +infinity), until visit
@@ -387,57 +423,194 @@ class Marcher {
     });
     return best;
   }
-  // The lattice samples of [t_begin, t_end) in runs of up to kSimdRunMax samples (run(k, end)
-  // until it returns false, which take returns then); adds them to *taken, and keeps in `hint`
-  // the t of the last run that moved the extreme (from its first sample to the one after it).
-  template <typename Run>
-  bool takeInterval(const IndexRay& ray, float j, int n, bool mip, const float& hi, const float& lo, float t_begin,
-                    float t_end, ExtremeHint& hint, std::int64_t& taken, Run& run) const {
-    auto firstAtOrPast = [&](float t) { return int(std::clamp(latticeIndexAtOrPast(ray, t, j), 0.0f, float(n))); };
+
+  // One ray of MIP, MinIP or average: the minimum, maximum and sum of the samples taken so far,
+  // and for MIP and MinIP with skipping, the guess it took first and the samples taken.
+  struct Reduction {
+    const IndexRay* ray = nullptr;
+    float j = 0.5f;
+    int n = 0;  // lattice samples on the ray
+    float o[3], d[3];
+    float lo = std::numeric_limits<float>::infinity(), hi = -std::numeric_limits<float>::infinity();
+    double sum = 0.0;
+    int skipped = 0;  // samples that are not finite (NaN or Inf voxels): left out of all three
+    ExtremeHint hint;  // the guess, then the run that last moved the extreme
+    float guess_begin = 0.0f, guess_end = 0.0f;
+    std::int64_t taken = 0;
+  };
+  Reduction startReduction(const IndexRay& ray, float j) const {
+    Reduction r;
+    r.ray = &ray, r.j = j, r.n = sampleCount(ray, j);
+    for (int a = 0; a < 3; ++a) r.o[a] = ray.origin[a], r.d[a] = ray.direction[a];
+    return r;
+  }
+  bool mipMode() const { return p_.mode.x == kModeMip; }
+  // The key a brick must pass to change the result.
+  float extremeBar(const Reduction& r) const { return mipMode() ? r.hi : -r.lo; }
+  // Folds samples [k, end) into r, to the first that reaches the volume's extreme: no sample
+  // exceeds the volume's maximum (or falls below its minimum), so once there the rest of the ray
+  // cannot change the result. Sets `end` past the last sample folded; false once the ray can stop.
+  bool reduceSamples(Reduction& r, int k, int& end) const {
+    const float infinity = std::numeric_limits<float>::infinity();
+    const float stop_hi = p_.mode.x == kModeMip ? p_.dataRange.y : infinity;
+    const float stop_lo = p_.mode.x == kModeMinip ? p_.dataRange.x : -infinity;
+    if (simd_) {  // the run in one vectorised call
+      end = k + reduceRun(simd_volume_, r.o, r.d, r.ray->t0, r.j, step_, k, end - k, stop_lo, stop_hi, &r.lo, &r.hi,
+                          &r.sum, &r.skipped);
+      return r.hi < stop_hi && r.lo > stop_lo;
+    }
+    for (int i = k; i < end; ++i) {
+      float v = value(r.ray->origin + sampleT(*r.ray, i, r.j) * r.ray->direction);
+      if (!std::isfinite(v)) {
+        ++r.skipped;
+        continue;
+      }
+      r.lo = std::min(r.lo, v);
+      r.hi = std::max(r.hi, v);
+      r.sum += v;
+      if (r.hi >= stop_hi || r.lo <= stop_lo) {
+        end = i + 1;
+        return false;
+      }
+    }
+    return true;
+  }
+  // The lattice samples of [t_begin, t_end) in runs of up to kSimdRunMax samples, until the ray
+  // can stop (then false); keeps in r.hint the t of the last run that moved the extreme (from its
+  // first sample to the one after it).
+  bool takeInterval(Reduction& r, float t_begin, float t_end) const {
+    const IndexRay& ray = *r.ray;
+    auto firstAtOrPast = [&](float t) { return int(std::clamp(latticeIndexAtOrPast(ray, t, r.j), 0.0f, float(r.n))); };
     bool go_on = true;
     for (int k = firstAtOrPast(t_begin), last = firstAtOrPast(t_end); go_on && k < last;) {
       int end = std::min(last, k + kSimdRunMax);
-      const float before = mip ? hi : lo;
-      go_on = run(k, end);
-      if ((mip ? hi : lo) != before) hint = {true, sampleT(ray, k, j), sampleT(ray, end, j)};
-      taken += end - k;
+      const float before = extremeBar(r);
+      go_on = reduceSamples(r, k, end);
+      if (extremeBar(r) != before) r.hint = {true, sampleT(ray, k, r.j), sampleT(ray, end, r.j)};
+      r.taken += end - k;
       k = end;
     }
     return go_on;
   }
-  template <typename Run>
-  std::int64_t extremeFirst(const IndexRay& ray, float j, int n, bool mip, const float& hi, const float& lo,
-                            ExtremeHint& hint, Run&& run) const {
-    const float infinity = std::numeric_limits<float>::infinity();
-    const glm::vec3 first = ray.origin + sampleT(ray, 0, j) * ray.direction;
-    if (!hint.valid) hint = brightestBrick(ray, first, mip);
-    if (!hint.valid) return 0;  // no finite value on the ray
-    std::int64_t taken = 0;
-    const float guess_begin = hint.t_begin, guess_end = hint.t_end;
-    auto take = [&](float t_begin, float t_end) {  // false once the ray can stop
-      return takeInterval(ray, j, n, mip, hi, lo, t_begin, t_end, hint, taken, run);
-    };
-    if (!take(guess_begin, guess_end)) return taken;
-    auto takeOutsideGuess = [&](float t_begin, float t_end) {  // [t_begin, t_end) less the interval taken first
-      if (t_begin < guess_begin && !take(t_begin, std::min(t_end, guess_begin))) return false;
-      return !(t_end > guess_end) || take(std::max(t_begin, guess_end), t_end);
-    };
-    auto bar = [&] { return mip ? hi : -lo; };  // the key a brick must pass to change the result
+  // Takes the guess first: r.hint as the caller set it (the neighbour's), else the ray's
+  // brightest brick. False once the ray can stop, or where it has no finite value.
+  bool takeGuess(Reduction& r, glm::vec3 first) const {
+    if (!r.hint.valid) r.hint = brightestBrick(*r.ray, first, mipMode());
+    if (!r.hint.valid) return false;  // no finite value on the ray
+    r.guess_begin = r.hint.t_begin, r.guess_end = r.hint.t_end;
+    return takeInterval(r, r.guess_begin, r.guess_end);
+  }
+  // [t_begin, t_end) less the guess; false once the ray can stop.
+  bool takeOutsideGuess(Reduction& r, float t_begin, float t_end) const {
+    if (t_begin < r.guess_begin && !takeInterval(r, t_begin, std::min(t_end, r.guess_begin))) return false;
+    return !(t_end > r.guess_end) || takeInterval(r, std::max(t_begin, r.guess_end), t_end);
+  }
+  // The first ray's walk: its bricks one at a time.
+  void extremeFirst(Reduction& r) const {
+    const IndexRay& ray = *r.ray;
+    const glm::vec3 first = ray.origin + sampleT(ray, 0, r.j) * ray.direction;
+    if (!takeGuess(r, first)) return;
+    const bool mip = mipMode();
     bool open = false;  // a stretch of bricks that can pass `stretch_bar`, from stretch_begin
     float stretch_begin = 0.0f, stretch_bar = 0.0f;
     const bool walked = forEachBrickSpan(ray, first, [&](std::size_t brick, float t_begin, float) {
       const float key = extremeKey(brick, mip);
       if (open && !(key > stretch_bar)) {
         open = false;
-        if (!takeOutsideGuess(stretch_begin, t_begin)) return false;  // the ray can stop
+        if (!takeOutsideGuess(r, stretch_begin, t_begin)) return false;  // the ray can stop
       }
-      if (!open && key > bar()) open = true, stretch_begin = t_begin, stretch_bar = bar();
+      if (!open && key > extremeBar(r)) open = true, stretch_begin = t_begin, stretch_bar = extremeBar(r);
       return true;
     });
-    if (walked && open) takeOutsideGuess(stretch_begin, infinity);
-    return taken;
+    if (walked && open) takeOutsideGuess(r, stretch_begin, std::numeric_limits<float>::infinity());
+  }
+  // The colour of a reduction: the maximum, minimum or mean of the finite samples (NaN, so
+  // transparent, when there is none) through the TF.
+  glm::vec4 reductionColor(const Reduction& r) const {
+    float v = p_.mode.x == kModeMip ? r.hi : p_.mode.x == kModeMinip ? r.lo : float(r.sum / double(r.n - r.skipped));
+    glm::vec4 c = tf_.lookup(v);
+    return glm::vec4(glm::vec3(c) * c.a, c.a);
   }
 
+  // MIP and MinIP with skipping, a row [x0, x0 + count) of a tile after its first: the rays'
+  // guesses from the row above (`column_hints`, which keep this row's for the next), their
+  // walks side by side (walkBricks), then each ray's stretches. Adds the pixels to `sum`.
+  void addExtremeRow(int x0, int count, int y, int frame, PrimaryRays& rays, ExtremeHint* column_hints, Image& sum,
+                     std::uint64_t& samples) const {
+    primaryRays(p_, x0, y, count, rays);
+    IndexRay ray[kPrimaryRayBatch];
+    Reduction r[kPrimaryRayBatch];
+    BrickWalk walk;
+    const float infinity = std::numeric_limits<float>::infinity();
+    for (int i = 0; i < BrickWalk::kLanes; ++i) {  // every lane set: the kernel reads whole vectors
+      walk.walking[i] = 0, walk.index[i] = 0, walk.t1[i] = 0.0f, walk.bar[i] = infinity;
+      for (int a = 0; a < 3; ++a)
+        walk.next[a][i] = walk.delta[a][i] = infinity, walk.left[a][i] = 0, walk.index_step[a][i] = 0;
+    }
+    for (int i = 0; i < count; ++i) {
+      ray[i] = rayAt(rays, i);
+      if (!(ray[i].t0 < ray[i].t1)) continue;  // misses the volume: background only
+      const float j = p_.march.y != 0.0f ? jitterOffset(noise_, x0 + i, y, frame) : 0.5f;
+      r[i] = startReduction(ray[i], j);
+      if (r[i].n == 0) continue;
+      r[i].hint = column_hints[i];
+      const glm::vec3 first = ray[i].origin + sampleT(ray[i], 0, j) * ray[i].direction;
+      if (!takeGuess(r[i], first)) continue;
+      const DdaStart start = ddaStart(ray[i], first);
+      for (int a = 0; a < 3; ++a) {
+        walk.next[a][i] = start.next[a], walk.delta[a][i] = start.delta[a];
+        walk.left[a][i] = start.left[a], walk.index_step[a][i] = std::int32_t(start.index_step[a]);
+      }
+      walk.index[i] = std::int32_t(start.index), walk.t1[i] = ray[i].t1, walk.bar[i] = extremeBar(r[i]);
+      walk.walking[i] = 1;
+    }
+    // Per lane: a stretch of passing bricks from stretch_begin, its largest key so far.
+    bool taking[kPrimaryRayBatch], open[kPrimaryRayBatch] = {};
+    float stretch_begin[kPrimaryRayBatch], stretch_key[kPrimaryRayBatch];
+    for (int i = 0; i < count; ++i) taking[i] = walk.walking[i] != 0;
+    const float* keys = mipMode() ? &grid_.range[0].y : &grid_.range[0].x;
+    // A stretch is taken where its bricks can still pass the ray's extreme (false once it can stop).
+    auto take = [&](int i, float t_end) {
+      open[i] = false;
+      return !(stretch_key[i] > extremeBar(r[i])) || takeOutsideGuess(r[i], stretch_begin[i], t_end);
+    };
+    for (bool any = true; any;) {
+      walkBricks(keys, !mipMode(), walk, count);
+      any = false;
+      for (int i = 0; i < count; ++i) {
+        if (!taking[i]) continue;
+        const int slots = walk.slots[i];
+        const std::uint64_t passes = walk.passes[i];
+        for (int s = 0; s < slots && taking[i];) {
+          const std::uint64_t from_s = passes >> s;  // s < 64
+          if (!open[i]) {  // on to the next passing brick
+            if (from_s == 0) break;
+            s += std::countr_zero(from_s);
+            if (s >= slots) break;
+            open[i] = true, stretch_begin[i] = walk.t_entry[s][i], stretch_key[i] = -infinity;
+          }
+          const int end = std::min(slots, s + std::countr_one(passes >> s));
+          for (; s < end; ++s) stretch_key[i] = std::max(stretch_key[i], walk.key[s][i]);
+          if (s < slots && !take(i, walk.t_entry[s][i])) taking[i] = false;
+        }
+        if (!walk.walking[i]) {  // the walk ended: a stretch still open runs on to +infinity
+          if (taking[i] && open[i]) take(i, infinity);
+          taking[i] = false;
+        }
+        if (!taking[i]) walk.walking[i] = 0;
+        any = any || taking[i];
+      }
+    }
+    for (int i = 0; i < count; ++i) {
+      glm::vec4 acc(0.0f);
+      if (ray[i].t0 < ray[i].t1 && r[i].n > 0) {
+        acc = reductionColor(r[i]);
+        samples += std::uint64_t(r[i].taken);
+        column_hints[i] = r[i].hint;
+      }
+      sum.at(x0 + i, y) += withBackground(acc);
+    }
+  }
   // The end of a run of samples from k that the vectorised sampler takes in one call:
   // at most `longest`, and none at or past t_limit (the current brick's exit).
   [[gnu::always_inline]] int runEnd(const IndexRay& ray, int k, int n, int longest, float t_limit, float j) const {
@@ -546,50 +719,19 @@ class Marcher {
   }
 
   glm::vec4 reduce(const IndexRay& ray, float j, std::uint64_t& samples, ExtremeHint& hint) const {
-    int n = sampleCount(ray, j);
-    if (n == 0) return glm::vec4(0.0f);
-    float lo = std::numeric_limits<float>::infinity(), hi = -lo;
-    double sum = 0.0;
-    int skipped = 0;  // samples that are not finite (NaN or Inf voxels): left out of all three
+    Reduction r = startReduction(ray, j);
+    if (r.n == 0) return glm::vec4(0.0f);
     // MIP skips a brick whose maximum cannot raise the running maximum, MinIP one whose
     // minimum cannot lower the running minimum (extremeFirst): the result is exactly the same.
-    const bool mip = p_.mode.x == kModeMip, minip = p_.mode.x == kModeMinip;
-    const bool leap = skipping_ && (mip || minip);
-    const float infinity = std::numeric_limits<float>::infinity();
-    const float stop_hi = mip ? p_.dataRange.y : infinity, stop_lo = minip ? p_.dataRange.x : -infinity;
-    const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
-    const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
-    // No sample exceeds the volume's maximum (or falls below its minimum): once there,
-    // the rest of the ray cannot change the result.
-    auto run = [&](int k, int& end) {
-      if (simd_) {  // the run (up to the brick's exit) in one vectorised call
-        int folded =
-            reduceRun(simd_volume_, o, d, ray.t0, j, step_, k, end - k, stop_lo, stop_hi, &lo, &hi, &sum, &skipped);
-        end = k + folded;
-        return hi < stop_hi && lo > stop_lo;
-      }
-      for (int i = k; i < end; ++i) {
-        float v = value(ray.origin + sampleT(ray, i, j) * ray.direction);
-        if (!std::isfinite(v)) {
-          ++skipped;
-          continue;
-        }
-        lo = std::min(lo, v);
-        hi = std::max(hi, v);
-        sum += v;
-        if (hi >= stop_hi || lo <= stop_lo) {
-          end = i + 1;
-          return false;
-        }
-      }
-      return true;
-    };
-    samples += leap ? std::uint64_t(extremeFirst(ray, j, n, mip, hi, lo, hint, run))
-                    : forEachKeptRun(ray, j, n, kSimdRunMax, false, run);
-    // The mean of the finite samples (NaN, so transparent, when there is none).
-    float v = p_.mode.x == kModeMip ? hi : p_.mode.x == kModeMinip ? lo : float(sum / double(n - skipped));
-    glm::vec4 c = tf_.lookup(v);
-    return glm::vec4(glm::vec3(c) * c.a, c.a);
+    if (skipping_ && (p_.mode.x == kModeMip || p_.mode.x == kModeMinip)) {
+      r.hint = hint;
+      extremeFirst(r);
+      hint = r.hint;
+      samples += std::uint64_t(r.taken);
+    } else {
+      samples += forEachKeptRun(ray, j, r.n, kSimdRunMax, false, [&](int k, int& end) { return reduceSamples(r, k, end); });
+    }
+    return reductionColor(r);
   }
 
   glm::vec4 isosurface(const IndexRay& ray, float j, std::uint64_t& samples) const {

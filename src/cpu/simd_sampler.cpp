@@ -837,6 +837,77 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
   });
 }
 
+void WalkBricks(const float* HWY_RESTRICT keys, bool negate, BrickWalk& w, int count) {
+  const hn::ScalableTag<float> df;
+  const hn::RebindToSigned<decltype(df)> di;
+  const int lanes = int(hn::Lanes(df));
+  const auto infinity = hn::Set(df, std::numeric_limits<float>::infinity());
+  const auto one = hn::Set(di, 1);
+  auto keyOf = [&](hn::Vec<decltype(di)> index) HWY_ATTR {
+    const auto key = hn::GatherIndex(df, keys, hn::Add(index, index));
+    return negate ? hn::Neg(key) : key;
+  };
+  alignas(64) uint8_t pass_bits[8] = {};
+  for (int g = 0; g < count; g += lanes) {
+    auto tx = hn::Load(df, w.next[0] + g), ty = hn::Load(df, w.next[1] + g), tz = hn::Load(df, w.next[2] + g);
+    const auto dx = hn::Load(df, w.delta[0] + g), dy = hn::Load(df, w.delta[1] + g), dz = hn::Load(df, w.delta[2] + g);
+    auto lx = hn::Load(di, w.left[0] + g), ly = hn::Load(di, w.left[1] + g), lz = hn::Load(di, w.left[2] + g);
+    const auto sx = hn::Load(di, w.index_step[0] + g), sy = hn::Load(di, w.index_step[1] + g),
+               sz = hn::Load(di, w.index_step[2] + g);
+    auto index = hn::Load(di, w.index + g);
+    const auto t1 = hn::Load(df, w.t1 + g), bar = hn::Load(df, w.bar + g);
+    auto walking = hn::RebindMask(df, hn::Ne(hn::Load(di, w.walking + g), hn::Zero(di)));
+    auto slots = hn::Zero(di);  // per lane: the slots filled
+    for (int i = 0; i < lanes; ++i) w.passes[g + i] = 0;
+    // Records slot s of the walking lanes: the brick entered at t with key `key`.
+    auto record = [&](int s, hn::Vec<decltype(df)> t, hn::Vec<decltype(df)> key) HWY_ATTR {
+      hn::Store(t, df, w.t_entry[s] + g);
+      hn::Store(key, df, w.key[s] + g);
+      slots = hn::IfThenElse(hn::RebindMask(di, walking), hn::Set(di, s + 1), slots);
+      const auto passing = hn::And(walking, hn::Gt(key, bar));
+      if (hn::AllFalse(df, passing)) return;
+      hn::StoreMaskBits(df, passing, pass_bits);
+      uint32_t bits = uint32_t(pass_bits[0]) | uint32_t(pass_bits[1]) << 8;
+      for (; bits != 0; bits &= bits - 1) w.passes[g + hwy::Num0BitsBelowLS1Bit_Nonzero32(bits)] |= uint64_t(1) << s;
+    };
+    int s = 0;
+    auto last_t = hn::Set(df, -std::numeric_limits<float>::infinity()), last_key = keyOf(index);
+    if (!w.started) record(s++, last_t, last_key);  // the brick the ray starts in
+    for (; s < kBrickWalkSlots && !hn::AllFalse(df, walking); ++s) {
+      // The axis whose boundary comes first (ties to x, then y), as the scalar walk.
+      const auto on_x = hn::And(hn::Le(tx, ty), hn::Le(tx, tz));
+      const auto on_y = hn::AndNot(on_x, hn::Le(ty, tz));
+      const auto on_z = hn::Not(hn::Or(on_x, on_y));
+      const auto t = hn::IfThenElse(on_x, tx, hn::IfThenElse(on_y, ty, tz));
+      walking = hn::And(walking, hn::Lt(t, t1));  // no brick is entered at or past t1
+      const auto ix = hn::RebindMask(di, on_x), iy = hn::RebindMask(di, on_y), iz = hn::RebindMask(di, on_z);
+      const auto left = hn::IfThenElse(ix, lx, hn::IfThenElse(iy, ly, lz));
+      const auto at_edge = hn::RebindMask(df, hn::Eq(left, hn::Zero(di)));  // the grid ends on this axis
+      const auto moved = hn::AndNot(at_edge, walking);
+      // The axis crossed: its next boundary (none where the grid ends), one brick fewer left.
+      auto crossed = [&](hn::Mask<decltype(df)> on, hn::Vec<decltype(df)> t_axis, hn::Vec<decltype(df)> d) HWY_ATTR {
+        return hn::IfThenElse(hn::And(on, walking), hn::IfThenElse(at_edge, infinity, hn::Add(t_axis, d)), t_axis);
+      };
+      tx = crossed(on_x, tx, dx), ty = crossed(on_y, ty, dy), tz = crossed(on_z, tz, dz);
+      const auto im = hn::RebindMask(di, moved);
+      lx = hn::IfThenElse(hn::And(im, ix), hn::Sub(lx, one), lx);
+      ly = hn::IfThenElse(hn::And(im, iy), hn::Sub(ly, one), ly);
+      lz = hn::IfThenElse(hn::And(im, iz), hn::Sub(lz, one), lz);
+      index = hn::IfThenElse(im, hn::Add(index, hn::IfThenElse(ix, sx, hn::IfThenElse(iy, sy, sz))), index);
+      // Where no brick was entered the slot repeats the last one, so that a stretch of passing
+      // bricks runs on through it.
+      last_key = hn::IfThenElse(moved, keyOf(index), last_key);
+      last_t = hn::IfThenElse(moved, t, last_t);
+      record(s, last_t, last_key);
+    }
+    hn::Store(tx, df, w.next[0] + g), hn::Store(ty, df, w.next[1] + g), hn::Store(tz, df, w.next[2] + g);
+    hn::Store(lx, di, w.left[0] + g), hn::Store(ly, di, w.left[1] + g), hn::Store(lz, di, w.left[2] + g);
+    hn::Store(index, di, w.index + g);
+    hn::Store(hn::IfThenElseZero(hn::RebindMask(di, walking), one), di, w.walking + g);
+    hn::Store(slots, di, w.slots + g);
+  }
+}
+
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 
 // out[2x] = row[x], out[2x + 1] = next[x] for x < n: one row of the y-pair copy, a vector of
@@ -867,6 +938,7 @@ HWY_EXPORT(TargetName);
 HWY_EXPORT(InterleaveRows);
 HWY_EXPORT(MakePrimaryRays);
 HWY_EXPORT(ShadeHits);
+HWY_EXPORT(WalkBricks);
 
 bool simdSupports(const Volume& volume) {
   bool type_ok = volume.type == ScalarType::u8 || volume.type == ScalarType::u16 || volume.type == ScalarType::i16 ||
@@ -965,6 +1037,12 @@ int compositeRun(const SimdVolume& volume, const SimdComposite& terms, const flo
 void shadeHits(const SimdComposite& terms, const RayBatch& world_rays, const float* t_hit, const float* dx,
                const float* dy, const float* dz, int count, float* red, float* green, float* blue) {
   HWY_DYNAMIC_DISPATCH(ShadeHits)(terms, world_rays, t_hit, dx, dy, dz, count, red, green, blue);
+}
+
+void walkBricks(const float* keys, bool negate, BrickWalk& walk, int count) {
+  VOXRAY_CHECK(count >= 0 && count <= BrickWalk::kLanes);
+  HWY_DYNAMIC_DISPATCH(WalkBricks)(keys, negate, walk, count);
+  walk.started = true;
 }
 
 void primaryRays(const RenderParams& params, int x0, int y, int count, PrimaryRays& rays) {

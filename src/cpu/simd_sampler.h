@@ -148,6 +148,42 @@ struct PrimaryRays {
 };
 void primaryRays(const RenderParams& params, int x0, int y, int count, PrimaryRays& rays);
 
+// The bricks of the empty-space grid (core/empty_space.h) that the rays of a tile row cross,
+// walked side by side, one ray a lane, by the renderer's 3D DDA (Marcher::nextBrickEntry: the
+// same sums and ties, so the same bricks entered at the same t). MIP and MinIP read from it which
+// stretches of a ray's bricks can pass its running extreme. One ray at a time, the walk's branch
+// on the axis to cross is mispredicted at every few bricks; side by side, a step of all the rays
+// is a few selects and one gather of their bricks' keys.
+//
+// The caller sets each ray's lane (its DDA start, `bar` and `walking`) and `started` = false,
+// then calls walkBricks until no lane is walking. Each call fills up to kBrickWalkSlots slots a
+// lane: slot s holds the brick that the ray is in after s steps (slot 0 of the first call: the
+// brick it starts in, entered at -infinity). A step at which the grid ends on one axis enters
+// no brick; its slot repeats the one before. A lane stops walking where the ray's next brick
+// would be entered at or past t1; the brick of its last slot then extends to +infinity.
+inline constexpr int kBrickWalkSlots = 64;
+struct BrickWalk {
+  static constexpr int kLanes = kPrimaryRayBatch;
+  // Per lane: the DDA's state, as Marcher::ddaStart sets it, kept from call to call.
+  alignas(64) float next[3][kLanes];          // t of the next boundary on each axis
+  alignas(64) float delta[3][kLanes];         // t between boundaries on each axis
+  alignas(64) std::int32_t left[3][kLanes];   // bricks left before the grid ends on each axis
+  alignas(64) std::int32_t index_step[3][kLanes];
+  alignas(64) std::int32_t index[kLanes];     // of the current brick
+  alignas(64) float t1[kLanes];
+  alignas(64) float bar[kLanes];              // a brick passes where its key > bar
+  alignas(64) std::int32_t walking[kLanes];   // nonzero while the lane has bricks left to walk
+  bool started = false;
+  // Filled by each call.
+  alignas(64) float t_entry[kBrickWalkSlots][kLanes];  // where the ray enters slot s's brick
+  alignas(64) float key[kBrickWalkSlots][kLanes];      // that brick's key
+  std::uint64_t passes[kLanes];  // bit s: slot s's key > bar
+  std::int32_t slots[kLanes];    // slots filled
+};
+// `keys`: the key of brick b at keys[2 b] (for MIP a brick's maximum, BrickGrid::range's y; for
+// MinIP, with `negate`, minus its minimum). Walks lanes [0, count).
+void walkBricks(const float* keys, bool negate, BrickWalk& walk, int count);
+
 // Blinn-Phong for isosurface hits, one a lane (the composite kernel's shading, DESIGN.md §5):
 // red/green/blue[i] (the surface's colour on entry) shaded at the hit t_hit[i] of world ray i
 // (world_rays: origins and unit directions in world space), from the central differences
