@@ -169,7 +169,7 @@ struct Lattice {
     VI b;       // byte offset of its lower corner (at most n - 2 on an axis of two or more voxels)
     VF fx, fy, fz;
   };
-  Cell CellAt(VF px, VF py, VF pz) const {
+  HWY_INLINE Cell CellAt(VF px, VF py, VF pz) const {
     const auto zero = hn::Zero(df);
     px = hn::Min(hn::Max(px, zero), max_x);
     py = hn::Min(hn::Max(py, zero), max_y);
@@ -191,8 +191,8 @@ struct Lattice {
   }
   // Trilinear value at index-space positions, clamped to the voxel centres: the same
   // arithmetic, in the same order, as VoxelSampler::trilinear.
-  VF Trilinear(VF px, VF py, VF pz) const { return Trilinear(CellAt(px, py, pz)); }
-  VF Trilinear(const Cell& cell) const {
+  HWY_INLINE VF Trilinear(VF px, VF py, VF pz) const { return Trilinear(CellAt(px, py, pz)); }
+  HWY_INLINE VF Trilinear(const Cell& cell) const {
     const auto fx = cell.fx, fy = cell.fy, fz = cell.fz;
     const auto b = cell.b;
     if (y_pairs) {  // the cell's two faces, one word each
