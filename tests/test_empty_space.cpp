@@ -151,11 +151,9 @@ TEST(EmptySpace, MipTakesTheBrightestBrickFirstWithTheSameResult) {
   }
 }
 
-// Blobs of random brightness at random depths in a volume of `dims`, seen from `eye` in
-// perspective with jitter, so that neighbouring rays find their extremes in other bricks and at
-// other depths: every MIP and MinIP pixel with skipping must be that of taking every sample.
-void expectSkippedExtremesAreExact(std::array<std::int64_t, 3> dims, glm::dvec3 eye, double fov_deg, int width, int height,
-                                   unsigned seed) {
+// Forty blobs of random brightness (20 to 100) and size at random places in a volume of `dims`,
+// over a floor of 10; with `inverted`, 110 minus that (for MinIP). Noise of up to 3 on top.
+Volume blobVolume(std::array<std::int64_t, 3> dims, unsigned seed, bool inverted) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> along_x(4.0, double(dims[0]) - 4.0), along_y(4.0, double(dims[1]) - 4.0),
       along_z(4.0, double(dims[2]) - 4.0);
@@ -166,28 +164,42 @@ void expectSkippedExtremesAreExact(std::array<std::int64_t, 3> dims, glm::dvec3 
   std::vector<Blob> blobs(40);
   for (Blob& b : blobs) b = {along_x(rng), along_y(rng), along_z(rng), radius(rng), level(rng)};
   std::uniform_real_distribution<float> noise(0.0f, 3.0f);
+  return proceduralVolume(dims, [&](int i, int j, int k) {
+    double value = 10.0;
+    for (const Blob& b : blobs) {
+      const double d = std::sqrt((i - b.x) * (i - b.x) + (j - b.y) * (j - b.y) + (k - b.z) * (k - b.z));
+      if (d < b.r) value = std::max(value, b.v * (1.0 - 0.5 * d / b.r));
+    }
+    return float(inverted ? 110.0 - value : value) + noise(rng);
+  });
+}
+
+// The centre of a volume of `dims` seen from `eye` in perspective, with jitter, step 0.5.
+Scene blobScene(std::array<std::int64_t, 3> dims, glm::dvec3 eye, double fov_deg, int width, int height) {
+  Scene s;
+  s.render.step = 0.5;
+  s.render.jitter = true;
+  s.camera.position = eye;
+  s.camera.target = glm::dvec3(double(dims[0]), double(dims[1]), double(dims[2])) * 0.5 - 0.5;
+  s.camera.up = {0.0, 0.0, 1.0};
+  s.camera.fov_deg = fov_deg;
+  s.image.width = width;
+  s.image.height = height;
+  return s;
+}
+
+// Blobs at random depths, seen in perspective with jitter, so that neighbouring rays find their
+// extremes in other bricks and at other depths: every MIP and MinIP pixel with skipping must be
+// that of taking every sample.
+void expectSkippedExtremesAreExact(std::array<std::int64_t, 3> dims, glm::dvec3 eye, double fov_deg, int width, int height,
+                                   unsigned seed) {
   for (RenderMode mode : {RenderMode::mip, RenderMode::minip}) {
-    Volume v = proceduralVolume(dims, [&](int i, int j, int k) {
-      double value = 10.0;
-      for (const Blob& b : blobs) {
-        const double d = std::sqrt((i - b.x) * (i - b.x) + (j - b.y) * (j - b.y) + (k - b.z) * (k - b.z));
-        if (d < b.r) value = std::max(value, b.v * (1.0 - 0.5 * d / b.r));
-      }
-      return float(mode == RenderMode::mip ? value : 110.0 - value) + noise(rng);
-    });
-    Scene s;
+    Volume v = blobVolume(dims, seed, mode == RenderMode::minip);
+    Scene s = blobScene(dims, eye, fov_deg, width, height);
     s.render.mode = mode;
-    s.render.step = 0.5;
-    s.render.jitter = true;
-    s.camera.position = eye;
-    s.camera.target = glm::dvec3(double(dims[0]), double(dims[1]), double(dims[2])) * 0.5 - 0.5;
-    s.camera.up = {0.0, 0.0, 1.0};
-    s.camera.fov_deg = fov_deg;
     s.tf.range = glm::dvec2(0.0, 115.0);
     s.tf.color_points = {{0.0, 0, 0, 0}, {115.0, 1, 1, 1}};
     s.tf.opacity_points = {{0.0, 1.0}, {115.0, 1.0}};
-    s.image.width = width;
-    s.image.height = height;
     RenderStats all, skipped;
     Image a = renderWithSkipping(v, s, false, &all);
     Image b = renderWithSkipping(v, s, true, &skipped);
@@ -218,5 +230,34 @@ TEST(EmptySpace, MipAndMinipWalkingRowsSideBySideGiveTheSameResult) {
   forEachSimdTarget([](const char* target) {
     SCOPED_TRACE(target);
     expectSkippedExtremesAreExact({900, 20, 18}, {-60.0, 14.0, 12.0}, 2.5, 48, 40, 23);
+  });
+}
+
+// Composite and isosurface rows walk their bricks side by side too (each brick's occupancy its
+// key), each ray then taking its occupied stretches until it is opaque or hits the surface:
+// along the long volume, more than 64 bricks a ray, shaded, on every SIMD target, the pictures
+// must be those without skipping.
+TEST(EmptySpace, CompositeAndIsosurfaceRowsWalkingSideBySideChangeNoPicture) {
+  const std::array<std::int64_t, 3> dims = {900, 20, 18};
+  const Volume v = blobVolume(dims, 29, false);
+  forEachSimdTarget([&](const char* target) {
+    for (RenderMode mode : {RenderMode::composite, RenderMode::isosurface}) {
+      SCOPED_TRACE(std::string(target) + " " + renderModeName(mode));
+      Scene s = blobScene(dims, {-60.0, 14.0, 12.0}, 2.5, 48, 40);
+      s.render.mode = mode;
+      s.render.iso_value = 80.0;
+      s.shading.enabled = true;
+      s.tf.opacity_points = {{0.0, 0.0}, {30.0, 0.0}, {100.0, 0.15}};
+      RenderStats all, skipped;
+      auto a = toRgba8(renderWithSkipping(v, s, false, &all));
+      auto b = toRgba8(renderWithSkipping(v, s, true, &skipped));
+      EXPECT_GT(psnr(a, b), 60.0);
+      EXPECT_LT(skipped.samples, all.samples / 2) << "skipping saved too little";
+      int lit = 0;
+      for (std::size_t i = 0; i < a.size(); i += 4) lit += a[i] + a[i + 1] + a[i + 2] > 20;
+      EXPECT_GT(lit, 200) << "the blobs must be in view";
+      std::printf("  %-10s %-8s: %.1f dB, samples %llu -> %llu, %d lit\n", renderModeName(mode), target, psnr(a, b),
+                  (unsigned long long)all.samples, (unsigned long long)skipped.samples, lit);
+    }
   });
 }

@@ -110,8 +110,9 @@ class Marcher {
   Marcher(const Volume& volume, const RenderParams& p, const TransferTable& tf, const TransferTable& tf_step,
           const std::vector<float>& tf_step_channels,
           glm::ivec2 visible_cells, const BrickGrid& grid, const std::vector<std::uint8_t>& occupied,
-          const YPairCopy& y_pairs, const CellMask& cell_mask)
-      : sampler_(volume), p_(p), tf_(tf), tf_step_(tf_step), noise_(blueNoise()), grid_(grid), occupied_(occupied) {
+          const std::vector<float>& occupied_keys, const YPairCopy& y_pairs, const CellMask& cell_mask)
+      : sampler_(volume), p_(p), tf_(tf), tf_step_(tf_step), noise_(blueNoise()), grid_(grid), occupied_(occupied),
+        occupied_keys_(occupied_keys) {
     skipping_ = p.mode.w != 0 && !occupied.empty();
     step_ = p.dims.w;
     nearest_ = p.mode.y == kInterpNearest;
@@ -153,7 +154,7 @@ class Marcher {
   glm::vec4 pixel(const IndexRay& ray, int x, int y, int frame, std::uint64_t& samples, ExtremeHint& hint) const {
     glm::vec4 acc(0.0f);  // C (rgb) and A
     if (ray.t0 < ray.t1) {
-      float j = p_.march.y != 0.0f ? jitterOffset(noise_, x, y, frame) : 0.5f;
+      const float j = jitter(x, y, frame);
       switch (p_.mode.x) {
         case kModeComposite: acc = composite(ray, j, samples); break;
         case kModeAccumulate: acc = accumulate(ray, j, samples); break;
@@ -171,8 +172,7 @@ class Marcher {
   void addTile(int x0, int x1, int y0, int y1, int frame, Image& sum, std::uint64_t& samples) const {
     if (p_.mode.x == kModeIsosurface && simd_) return addIsosurfaceTile(x0, x1, y0, y1, frame, sum, samples);
     PrimaryRays rays;
-    // (The walk side by side keeps brick indices, twice them for the keys, in 32-bit lanes.)
-    if (skipping_ && (p_.mode.x == kModeMip || p_.mode.x == kModeMinip) && grid_.range.size() < (std::size_t(1) << 30)) {
+    if (walksSideBySide() && (p_.mode.x == kModeMip || p_.mode.x == kModeMinip)) {
       // MIP and MinIP with skipping, in strips of kPrimaryRayBatch columns: after a strip's first
       // row, the rays of each row walk their bricks side by side, from the guesses of the row
       // above (column_hints).
@@ -188,7 +188,13 @@ class Marcher {
       }
       return;
     }
+    const bool composite_rows = walksSideBySide() && simd_ && p_.mode.x == kModeComposite;
     for (int y = y0; y < y1; ++y) {
+      if (composite_rows) {
+        for (int batch = x0; batch < x1; batch += kPrimaryRayBatch)
+          addCompositeRow(batch, std::min(kPrimaryRayBatch, x1 - batch), y, frame, rays, sum, samples);
+        continue;
+      }
       ExtremeHint hint;  // from ray to ray along the row
       forEachRayOfRow(x0, x1, y, rays, [&](int x, const IndexRay& ray) { sum.at(x, y) += pixel(ray, x, y, frame, samples, hint); });
     }
@@ -225,6 +231,10 @@ class Marcher {
   }
   // The t of lattice sample k, the other way round.
   [[gnu::always_inline]] float sampleT(const IndexRay& ray, int k, float j) const { return ray.t0 + (float(k) + j) * step_; }
+  // The position of a ray's first lattice sample, where its walks start.
+  glm::vec3 firstSample(const IndexRay& ray, float j) const { return ray.origin + sampleT(ray, 0, j) * ray.direction; }
+  // The lattice offset j of pixel (x, y) in frame `frame`: blue noise, or 0.5 without jitter.
+  float jitter(int x, int y, int frame) const { return p_.march.y != 0.0f ? jitterOffset(noise_, x, y, frame) : 0.5f; }
   // The index of the first sample at or past t_exit, and at least k + 1.
   [[gnu::always_inline]] int firstSampleAfter(const IndexRay& ray, float t_exit, int k, float j) const {
     float next = latticeIndexAtOrPast(ray, t_exit, j);
@@ -508,7 +518,7 @@ class Marcher {
   // The first ray's walk: its bricks one at a time.
   void extremeFirst(Reduction& r) const {
     const IndexRay& ray = *r.ray;
-    const glm::vec3 first = ray.origin + sampleT(ray, 0, r.j) * ray.direction;
+    const glm::vec3 first = firstSample(ray, r.j);
     if (!takeGuess(r, first)) return;
     const bool mip = mipMode();
     bool open = false;  // a stretch of bricks that can pass `stretch_bar`, from stretch_begin
@@ -532,50 +542,46 @@ class Marcher {
     return glm::vec4(glm::vec3(c) * c.a, c.a);
   }
 
-  // MIP and MinIP with skipping, a row [x0, x0 + count) of a tile after its first: the rays'
-  // guesses from the row above (`column_hints`, which keep this row's for the next), their
-  // walks side by side (walkBricks), then each ray's stretches. Adds the pixels to `sum`.
-  void addExtremeRow(int x0, int count, int y, int frame, PrimaryRays& rays, ExtremeHint* column_hints, Image& sum,
-                     std::uint64_t& samples) const {
-    primaryRays(p_, x0, y, count, rays);
-    IndexRay ray[kPrimaryRayBatch];
-    Reduction r[kPrimaryRayBatch];
-    BrickWalk walk;
+  // The walk side by side (walkBricks): every lane not walking, then lane i set to walk the
+  // bricks of `ray` from the one holding `first`, those with a key above `bar` passing.
+  static void clearWalk(BrickWalk& walk) {
     const float infinity = std::numeric_limits<float>::infinity();
     for (int i = 0; i < BrickWalk::kLanes; ++i) {  // every lane set: the kernel reads whole vectors
       walk.walking[i] = 0, walk.index[i] = 0, walk.t1[i] = 0.0f, walk.bar[i] = infinity;
       for (int a = 0; a < 3; ++a)
         walk.next[a][i] = walk.delta[a][i] = infinity, walk.left[a][i] = 0, walk.index_step[a][i] = 0;
     }
-    for (int i = 0; i < count; ++i) {
-      ray[i] = rayAt(rays, i);
-      if (!(ray[i].t0 < ray[i].t1)) continue;  // misses the volume: background only
-      const float j = p_.march.y != 0.0f ? jitterOffset(noise_, x0 + i, y, frame) : 0.5f;
-      r[i] = startReduction(ray[i], j);
-      if (r[i].n == 0) continue;
-      r[i].hint = column_hints[i];
-      const glm::vec3 first = ray[i].origin + sampleT(ray[i], 0, j) * ray[i].direction;
-      if (!takeGuess(r[i], first)) continue;
-      const DdaStart start = ddaStart(ray[i], first);
-      for (int a = 0; a < 3; ++a) {
-        walk.next[a][i] = start.next[a], walk.delta[a][i] = start.delta[a];
-        walk.left[a][i] = start.left[a], walk.index_step[a][i] = std::int32_t(start.index_step[a]);
-      }
-      walk.index[i] = std::int32_t(start.index), walk.t1[i] = ray[i].t1, walk.bar[i] = extremeBar(r[i]);
-      walk.walking[i] = 1;
+    walk.started = false;
+  }
+  void setWalkLane(BrickWalk& walk, int i, const IndexRay& ray, glm::vec3 first, float bar) const {
+    const DdaStart start = ddaStart(ray, first);
+    for (int a = 0; a < 3; ++a) {
+      walk.next[a][i] = start.next[a], walk.delta[a][i] = start.delta[a];
+      walk.left[a][i] = start.left[a], walk.index_step[a][i] = std::int32_t(start.index_step[a]);
     }
+    walk.index[i] = std::int32_t(start.index), walk.t1[i] = ray.t1, walk.bar[i] = bar;
+    walk.walking[i] = 1;
+  }
+  // Whether the rays of a tile row can walk their bricks side by side: with skipping, and brick
+  // indices (twice them for the MIP keys) in 32-bit lanes.
+  bool walksSideBySide() const { return skipping_ && grid_.range.size() < (std::size_t(1) << 30); }
+  // Walks lanes [0, count) of `walk` to their ends, and calls take(i, t_begin, t_end, key) for
+  // each stretch of consecutive passing bricks of lane i, front to back (key: the stretch's
+  // largest; t_end +infinity for the stretch that ends the ray), until take returns false for
+  // that lane.
+  template <typename Take>
+  void forEachPassingStretch(const float* keys, int key_shift, bool negate, BrickWalk& walk, int count, Take&& take) const {
+    const float infinity = std::numeric_limits<float>::infinity();
     // Per lane: a stretch of passing bricks from stretch_begin, its largest key so far.
     bool taking[kPrimaryRayBatch], open[kPrimaryRayBatch] = {};
     float stretch_begin[kPrimaryRayBatch], stretch_key[kPrimaryRayBatch];
     for (int i = 0; i < count; ++i) taking[i] = walk.walking[i] != 0;
-    const float* keys = mipMode() ? &grid_.range[0].y : &grid_.range[0].x;
-    // A stretch is taken where its bricks can still pass the ray's extreme (false once it can stop).
-    auto take = [&](int i, float t_end) {
+    auto close = [&](int i, float t_end) {
       open[i] = false;
-      return !(stretch_key[i] > extremeBar(r[i])) || takeOutsideGuess(r[i], stretch_begin[i], t_end);
+      return take(i, stretch_begin[i], t_end, stretch_key[i]);
     };
     for (bool any = true; any;) {
-      walkBricks(keys, !mipMode(), walk, count);
+      walkBricks(keys, key_shift, negate, walk, count);
       any = false;
       for (int i = 0; i < count; ++i) {
         if (!taking[i]) continue;
@@ -591,16 +597,59 @@ class Marcher {
           }
           const int end = std::min(slots, s + std::countr_one(passes >> s));
           for (; s < end; ++s) stretch_key[i] = std::max(stretch_key[i], walk.key[s][i]);
-          if (s < slots && !take(i, walk.t_entry[s][i])) taking[i] = false;
+          if (s < slots && !close(i, walk.t_entry[s][i])) taking[i] = false;
         }
         if (!walk.walking[i]) {  // the walk ended: a stretch still open runs on to +infinity
-          if (taking[i] && open[i]) take(i, infinity);
+          if (taking[i] && open[i]) close(i, infinity);
           taking[i] = false;
         }
         if (!taking[i]) walk.walking[i] = 0;
         any = any || taking[i];
       }
     }
+  }
+  // The lattice samples of the stretch [t_begin, t_end) as forEachKeptRun takes them: from the
+  // first at or past t_begin to the last below t_end (runEnd's test), in runs of at most
+  // `longest`; visit(k, end) until it returns false (having set `end` past the last sample it
+  // took), then false. Adds the samples to `taken`.
+  template <typename Visit>
+  bool forEachRunOfStretch(const IndexRay& ray, float j, int n, float t_begin, float t_end, int longest,
+                           std::uint64_t& taken, Visit&& visit) const {
+    int k = int(std::clamp(latticeIndexAtOrPast(ray, t_begin, j), 0.0f, float(n)));
+    for (; k < n && sampleT(ray, k, j) < t_end;) {
+      int end = runEnd(ray, k, n, longest, t_end, j);
+      const bool go_on = visit(k, end);
+      taken += std::uint64_t(end - k);
+      if (!go_on) return false;
+      k = end;
+    }
+    return true;
+  }
+
+  // MIP and MinIP with skipping, a row [x0, x0 + count) of a tile strip after its first: the
+  // rays' guesses from the row above (`column_hints`, which keep this row's for the next), their
+  // walks side by side, then each ray's stretches. Adds the pixels to `sum`.
+  void addExtremeRow(int x0, int count, int y, int frame, PrimaryRays& rays, ExtremeHint* column_hints, Image& sum,
+                     std::uint64_t& samples) const {
+    primaryRays(p_, x0, y, count, rays);
+    IndexRay ray[kPrimaryRayBatch];
+    Reduction r[kPrimaryRayBatch];
+    BrickWalk walk;
+    clearWalk(walk);
+    for (int i = 0; i < count; ++i) {
+      ray[i] = rayAt(rays, i);
+      if (!(ray[i].t0 < ray[i].t1)) continue;  // misses the volume: background only
+      r[i] = startReduction(ray[i], jitter(x0 + i, y, frame));
+      if (r[i].n == 0) continue;
+      r[i].hint = column_hints[i];
+      const glm::vec3 first = firstSample(ray[i], r[i].j);
+      if (takeGuess(r[i], first)) setWalkLane(walk, i, ray[i], first, extremeBar(r[i]));
+    }
+    // A stretch is taken where its bricks can still pass the ray's extreme (false once it can stop).
+    forEachPassingStretch(mipMode() ? &grid_.range[0].y : &grid_.range[0].x, 1, !mipMode(), walk, count,
+                          [&](int i, float t_begin, float t_end, float key) {
+                            return !(key > extremeBar(r[i])) || takeOutsideGuess(r[i], t_begin, t_end);
+                          });
     for (int i = 0; i < count; ++i) {
       glm::vec4 acc(0.0f);
       if (ray[i].t0 < ray[i].t1 && r[i].n > 0) {
@@ -611,6 +660,41 @@ class Marcher {
       sum.at(x0 + i, y) += withBackground(acc);
     }
   }
+
+  // Composite with skipping and the vectorised kernel, the rays [x0, x0 + count) of row y: their
+  // bricks walked side by side, then each ray's occupied stretches composited front to back in
+  // runs, as composite() does. Adds the pixels to `sum`.
+  void addCompositeRow(int x0, int count, int y, int frame, PrimaryRays& rays, Image& sum, std::uint64_t& samples) const {
+    primaryRays(p_, x0, y, count, rays);
+    IndexRay ray[kPrimaryRayBatch];
+    float j[kPrimaryRayBatch], transmittance[kPrimaryRayBatch], rgb[kPrimaryRayBatch][3] = {};
+    int n[kPrimaryRayBatch] = {};
+    BrickWalk walk;
+    clearWalk(walk);
+    for (int i = 0; i < count; ++i) {
+      ray[i] = rayAt(rays, i);
+      transmittance[i] = 1.0f;
+      if (!(ray[i].t0 < ray[i].t1)) continue;  // misses the volume: background only
+      j[i] = jitter(x0 + i, y, frame), n[i] = sampleCount(ray[i], j[i]);
+      if (n[i] > 0) setWalkLane(walk, i, ray[i], firstSample(ray[i], j[i]), 0.5f);
+    }
+    const float stop = 1.0f - p_.march.x;
+    forEachPassingStretch(occupied_keys_.data(), 0, false, walk, count, [&](int i, float t_begin, float t_end, float) {
+      SimdComposite terms = simd_terms_;
+      for (int a = 0; a < 3; ++a) terms.world_origin[a] = ray[i].world_origin[a], terms.world_direction[a] = ray[i].world_direction[a];
+      const float o[3] = {ray[i].origin.x, ray[i].origin.y, ray[i].origin.z};
+      const float d[3] = {ray[i].direction.x, ray[i].direction.y, ray[i].direction.z};
+      return forEachRunOfStretch(ray[i], j[i], n[i], t_begin, t_end, kCompositeRun, samples, [&](int k, int& end) {
+        int used = compositeRun(simd_volume_, terms, o, d, ray[i].t0, j[i], step_, k, end - k, stop, rgb[i], &transmittance[i]);
+        if (used == end - k && transmittance[i] > stop) return true;
+        end = k + used;
+        return false;
+      });
+    });
+    for (int i = 0; i < count; ++i)
+      sum.at(x0 + i, y) += withBackground(glm::vec4(rgb[i][0], rgb[i][1], rgb[i][2], 1.0f - transmittance[i]));
+  }
+
   // The end of a run of samples from k that the vectorised sampler takes in one call:
   // at most `longest`, and none at or past t_limit (the current brick's exit).
   [[gnu::always_inline]] int runEnd(const IndexRay& ray, int k, int n, int longest, float t_limit, float j) const {
@@ -800,20 +884,83 @@ class Marcher {
       for (int i = 0; i < count; ++i) sum.at(hits[i].x, hits[i].y) += withBackground(glm::vec4(red[i], green[i], blue[i], 1.0f));
       count = 0;
     };
-    PrimaryRays rays;
-    for (int y = y0; y < y1; ++y)
-      forEachRayOfRow(x0, x1, y, rays, [&](int x, const IndexRay& ray) {
-        if (ray.t0 < ray.t1) {
-          const float j = p_.march.y != 0.0f ? jitterOffset(noise_, x, y, frame) : 0.5f;
-          if (isosurfaceSearch(ray, j, samples, t_below[count], t_above[count])) {
-            hits[count] = {x, y, ray};
-            if (++count == kBatch) finish();
-            return;
-          }
-        }
+    // A searched ray: a hit to refine and shade with the batch, or the background.
+    auto add = [&](int x, int y, const IndexRay& ray, bool found, float below, float above) {
+      if (!found) {
         sum.at(x, y) += withBackground(glm::vec4(0.0f));
+        return;
+      }
+      hits[count] = {x, y, ray};
+      t_below[count] = below, t_above[count] = above;
+      if (++count == kBatch) finish();
+    };
+    PrimaryRays rays;
+    for (int y = y0; y < y1; ++y) {
+      if (walksSideBySide()) {  // the rays of the row walk their bricks side by side
+        for (int batch = x0; batch < x1; batch += kPrimaryRayBatch) {
+          const int n = std::min(kPrimaryRayBatch, x1 - batch);
+          bool found[kPrimaryRayBatch];
+          float below[kPrimaryRayBatch], above[kPrimaryRayBatch];
+          searchIsosurfaceRow(batch, n, y, rays, frame, samples, found, below, above);
+          for (int i = 0; i < n; ++i) add(batch + i, y, rayAt(rays, i), found[i], below[i], above[i]);
+        }
+        continue;
+      }
+      forEachRayOfRow(x0, x1, y, rays, [&](int x, const IndexRay& ray) {
+        float below = 0.0f, above = 0.0f;
+        const bool found = ray.t0 < ray.t1 && isosurfaceSearch(ray, jitter(x, y, frame), samples, below, above);
+        add(x, y, ray, found, below, above);
       });
+    }
     finish();
+  }
+
+  // The isosurface search with the vectorised kernel, the rays [x0, x0 + count) of row y (set up
+  // in `rays`): where each enters inside, as isosurfaceSearch; then their bricks walked side by
+  // side and each ray's occupied stretches searched front to back in runs. found[i], and the
+  // bracket (below[i], above[i]] of ray i's first crossing.
+  void searchIsosurfaceRow(int x0, int count, int y, PrimaryRays& rays, int frame, std::uint64_t& samples, bool* found,
+                           float* below, float* above) const {
+    primaryRays(p_, x0, y, count, rays);
+    IndexRay ray[kPrimaryRayBatch];
+    float j[kPrimaryRayBatch];
+    int n[kPrimaryRayBatch] = {};
+    BrickWalk walk;
+    clearWalk(walk);
+    for (int i = 0; i < count; ++i) {
+      ray[i] = rayAt(rays, i);
+      found[i] = false;
+      if (!(ray[i].t0 < ray[i].t1)) continue;  // misses the volume
+      if (entersInside(ray[i])) {
+        found[i] = true, below[i] = above[i] = ray[i].t0;
+        continue;
+      }
+      j[i] = jitter(x0 + i, y, frame), n[i] = sampleCount(ray[i], j[i]);
+      if (n[i] > 0) setWalkLane(walk, i, ray[i], firstSample(ray[i], j[i]), 0.5f);
+    }
+    const float iso = p_.march.w;
+    forEachPassingStretch(occupied_keys_.data(), 0, false, walk, count, [&](int i, float t_begin, float t_end, float) {
+      const float o[3] = {ray[i].origin.x, ray[i].origin.y, ray[i].origin.z};
+      const float d[3] = {ray[i].direction.x, ray[i].direction.y, ray[i].direction.z};
+      return forEachRunOfStretch(ray[i], j[i], n[i], t_begin, t_end, kSimdRunMax, samples, [&](int k, int& end) {
+        const int at = firstAtOrAbove(simd_volume_, o, d, ray[i].t0, j[i], step_, k, end - k, iso, cell_mask_);
+        if (at == end - k) return true;
+        end = k + at + 1;
+        found[i] = true;  // the previous lattice sample (taken or skipped: below iso) brackets it
+        below[i] = end > 1 ? sampleT(ray[i], end - 2, j[i]) : ray[i].t0, above[i] = sampleT(ray[i], end - 1, j[i]);
+        return false;
+      });
+    });
+  }
+
+  // Whether the ray enters inside the surface (its first point at or above iso, e.g. on a clip
+  // plane). Not where its brick holds no value at or above iso (most rays enter in air; the
+  // sample was a cache miss a ray).
+  bool entersInside(const IndexRay& ray) const {
+    const glm::vec3 entry = ray.origin + ray.t0 * ray.direction;
+    if (skipping_ && !occupied(brickAt(entry))) return false;
+    const float v = value(entry);
+    return v >= p_.march.w && std::isfinite(v);
   }
 
   // The search along the ray: false where it misses the surface; else the bracket
@@ -822,13 +969,9 @@ class Marcher {
   bool isosurfaceSearch(const IndexRay& ray, float j, std::uint64_t& samples, float& t_below, float& t_above) const {
     const float iso = p_.march.w;
     float t_prev = ray.t0;
-    const glm::vec3 entry = ray.origin + t_prev * ray.direction;
-    // Where the ray enters: inside the surface? Not where its brick holds no value at or above
-    // iso (most rays enter in air; the sample was a cache miss a ray).
-    const bool may_start_inside = !skipping_ || occupied(brickAt(entry));
     int n = sampleCount(ray, j);
     bool found = false;
-    if (float v_prev; may_start_inside && (v_prev = value(entry)) >= iso && std::isfinite(v_prev)) {
+    if (entersInside(ray)) {
       t_below = t_above = ray.t0;  // the ray enters inside the surface (e.g. on a clip plane)
       return true;
     } else {
@@ -879,6 +1022,7 @@ class Marcher {
   const std::array<float, kBlueNoiseSize * kBlueNoiseSize>& noise_;
   const BrickGrid& grid_;
   const std::vector<std::uint8_t>& occupied_;
+  const std::vector<float>& occupied_keys_;  // the same, 1 or 0, as the walk side by side reads it
   float step_;
   bool nearest_ = false, shading_ = false, headlight_ = false, skipping_ = false, simd_ = false;
   SimdVolume simd_volume_;
@@ -911,6 +1055,7 @@ void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParam
     if (grid_.range.empty()) grid_ = buildBrickGrid(volume_);
     occupied_ = occupancy(grid_, tf, params);
   }
+  occupied_keys_.assign(occupied_.begin(), occupied_.end());
   // Within the bricks kept, the cells that can hold a visible value (composite) or one at or
   // above the iso value. Built again only when that interval changes (not for a new colour).
   const int mode = params.mode.x;
@@ -940,7 +1085,8 @@ void CpuRenderer::addFrame(const RenderParams& params, int frame, PixelRect rect
     tbb::task_arena arena(thread_count);
     visitScalarType(volume_.type, [&](auto tag) {
       using T = decltype(tag);
-      Marcher<T> marcher(volume_, params, tf_, tf_step_, tf_step_channels_, visible_cells_, grid_, occupied_, y_pairs_, cell_mask_);
+      Marcher<T> marcher(volume_, params, tf_, tf_step_, tf_step_channels_, visible_cells_, grid_, occupied_, occupied_keys_,
+                         y_pairs_, cell_mask_);
       parallelFor(arena, tbb::blocked_range2d<int>(rect.y0, rect.y1, kTileSize, rect.x0, rect.x1, kTileSize),
                   [&](const tbb::blocked_range2d<int>& tile) {
                     FlushDenormalsScope flush_denormals;

@@ -64,6 +64,7 @@ class CpuRenderer {
   std::vector<float> tf_step_channels_;  // tf_step_ channel by channel, for the composite kernel
   glm::ivec2 visible_cells_{0, -1};  // table cells of tf_step_ that can be visible (composite kernel)
   std::vector<std::uint8_t> occupied_;
+  std::vector<float> occupied_keys_;  // the same as floats, for the rays' walks side by side
   YPairCopy y_pairs_;  // of an 8-bit volume (prepareForManyFrames), for the vectorised sampler
   CellMask cell_mask_;  // composite and isosurface: the cells that can hold a value that shows
   glm::dvec2 cell_mask_values_{0.0};  // the interval of values it was built for

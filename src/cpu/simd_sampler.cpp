@@ -837,14 +837,14 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
   });
 }
 
-void WalkBricks(const float* HWY_RESTRICT keys, bool negate, BrickWalk& w, int count) {
+void WalkBricks(const float* HWY_RESTRICT keys, int key_shift, bool negate, BrickWalk& w, int count) {
   const hn::ScalableTag<float> df;
   const hn::RebindToSigned<decltype(df)> di;
   const int lanes = int(hn::Lanes(df));
   const auto infinity = hn::Set(df, std::numeric_limits<float>::infinity());
   const auto one = hn::Set(di, 1);
   auto keyOf = [&](hn::Vec<decltype(di)> index) HWY_ATTR {
-    const auto key = hn::GatherIndex(df, keys, hn::Add(index, index));
+    const auto key = hn::GatherIndex(df, keys, hn::ShiftLeftSame(index, key_shift));
     return negate ? hn::Neg(key) : key;
   };
   alignas(64) uint8_t pass_bits[8] = {};
@@ -1039,9 +1039,9 @@ void shadeHits(const SimdComposite& terms, const RayBatch& world_rays, const flo
   HWY_DYNAMIC_DISPATCH(ShadeHits)(terms, world_rays, t_hit, dx, dy, dz, count, red, green, blue);
 }
 
-void walkBricks(const float* keys, bool negate, BrickWalk& walk, int count) {
+void walkBricks(const float* keys, int key_shift, bool negate, BrickWalk& walk, int count) {
   VOXRAY_CHECK(count >= 0 && count <= BrickWalk::kLanes);
-  HWY_DYNAMIC_DISPATCH(WalkBricks)(keys, negate, walk, count);
+  HWY_DYNAMIC_DISPATCH(WalkBricks)(keys, key_shift, negate, walk, count);
   walk.started = true;
 }
 

@@ -151,7 +151,8 @@ void primaryRays(const RenderParams& params, int x0, int y, int count, PrimaryRa
 // The bricks of the empty-space grid (core/empty_space.h) that the rays of a tile row cross,
 // walked side by side, one ray a lane, by the renderer's 3D DDA (Marcher::nextBrickEntry: the
 // same sums and ties, so the same bricks entered at the same t). MIP and MinIP read from it which
-// stretches of a ray's bricks can pass its running extreme. One ray at a time, the walk's branch
+// stretches of a ray's bricks can pass its running extreme; composite and isosurface, which
+// stretches are occupied. One ray at a time, the walk's branch
 // on the axis to cross is mispredicted at every few bricks; side by side, a step of all the rays
 // is a few selects and one gather of their bricks' keys.
 //
@@ -180,9 +181,10 @@ struct BrickWalk {
   std::uint64_t passes[kLanes];  // bit s: slot s's key > bar
   std::int32_t slots[kLanes];    // slots filled
 };
-// `keys`: the key of brick b at keys[2 b] (for MIP a brick's maximum, BrickGrid::range's y; for
-// MinIP, with `negate`, minus its minimum). Walks lanes [0, count).
-void walkBricks(const float* keys, bool negate, BrickWalk& walk, int count);
+// `keys`: the key of brick b at keys[b << key_shift] (for MIP a brick's maximum, BrickGrid::range's
+// y with key_shift 1; for MinIP, with `negate`, minus its minimum; for composite and isosurface
+// its occupancy, 1 or 0). Walks lanes [0, count).
+void walkBricks(const float* keys, int key_shift, bool negate, BrickWalk& walk, int count);
 
 // Blinn-Phong for isosurface hits, one a lane (the composite kernel's shading, DESIGN.md §5):
 // red/green/blue[i] (the surface's colour on entry) shaded at the hit t_hit[i] of world ray i
