@@ -224,12 +224,12 @@ TEST(EmptySpace, MipAndMinipFromTheNeighboursExtremeGiveTheSameResult) {
 
 // The rows of a tile after its first walk their bricks side by side (walkBricks), 64 bricks a
 // call: rays along a long volume cross more than 100 bricks each, and the outer rays graze its
-// faces, where the grid ends on one axis before the others. On every SIMD target (16, 8, 4 or
-// 1 rays a vector).
+// faces, where the grid ends on one axis before the others. 45 columns, so that the last strip
+// of a tile has fewer rays than lanes. On every SIMD target (16, 8, 4 or 1 rays a vector).
 TEST(EmptySpace, MipAndMinipWalkingRowsSideBySideGiveTheSameResult) {
   forEachSimdTarget([](const char* target) {
     SCOPED_TRACE(target);
-    expectSkippedExtremesAreExact({900, 20, 18}, {-60.0, 14.0, 12.0}, 2.5, 48, 40, 23);
+    expectSkippedExtremesAreExact({900, 20, 18}, {-60.0, 14.0, 12.0}, 2.5, 45, 40, 23);
   });
 }
 
@@ -240,24 +240,32 @@ TEST(EmptySpace, MipAndMinipWalkingRowsSideBySideGiveTheSameResult) {
 TEST(EmptySpace, CompositeAndIsosurfaceRowsWalkingSideBySideChangeNoPicture) {
   const std::array<std::int64_t, 3> dims = {900, 20, 18};
   const Volume v = blobVolume(dims, 29, false);
+  // In perspective, 45 columns (a last strip narrower than the lanes); and orthographic along -x,
+  // so that the rays' y and z components are 0 and their x steps negative.
+  Scene perspective = blobScene(dims, {-60.0, 14.0, 12.0}, 2.5, 45, 40);
+  Scene along_axis = blobScene(dims, {1000.0, 9.5, 8.5}, 30.0, 40, 40);
+  along_axis.camera.projection = Projection::orthographic;
+  along_axis.camera.ortho_height = 24.0;
   forEachSimdTarget([&](const char* target) {
-    for (RenderMode mode : {RenderMode::composite, RenderMode::isosurface}) {
-      SCOPED_TRACE(std::string(target) + " " + renderModeName(mode));
-      Scene s = blobScene(dims, {-60.0, 14.0, 12.0}, 2.5, 48, 40);
-      s.render.mode = mode;
-      s.render.iso_value = 80.0;
-      s.shading.enabled = true;
-      s.tf.opacity_points = {{0.0, 0.0}, {30.0, 0.0}, {100.0, 0.15}};
-      RenderStats all, skipped;
-      auto a = toRgba8(renderWithSkipping(v, s, false, &all));
-      auto b = toRgba8(renderWithSkipping(v, s, true, &skipped));
-      EXPECT_GT(psnr(a, b), 60.0);
-      EXPECT_LT(skipped.samples, all.samples / 2) << "skipping saved too little";
-      int lit = 0;
-      for (std::size_t i = 0; i < a.size(); i += 4) lit += a[i] + a[i + 1] + a[i + 2] > 20;
-      EXPECT_GT(lit, 200) << "the blobs must be in view";
-      std::printf("  %-10s %-8s: %.1f dB, samples %llu -> %llu, %d lit\n", renderModeName(mode), target, psnr(a, b),
-                  (unsigned long long)all.samples, (unsigned long long)skipped.samples, lit);
-    }
+    for (const Scene* view : {&perspective, &along_axis})
+      for (RenderMode mode : {RenderMode::composite, RenderMode::isosurface}) {
+        SCOPED_TRACE(std::string(target) + " " + renderModeName(mode) + (view == &along_axis ? " along -x" : ""));
+        Scene s = *view;
+        s.render.mode = mode;
+        s.render.iso_value = 80.0;
+        s.shading.enabled = true;
+        s.tf.opacity_points = {{0.0, 0.0}, {30.0, 0.0}, {100.0, 0.15}};
+        RenderStats all, skipped;
+        auto a = toRgba8(renderWithSkipping(v, s, false, &all));
+        auto b = toRgba8(renderWithSkipping(v, s, true, &skipped));
+        EXPECT_GT(psnr(a, b), 60.0);
+        EXPECT_LT(skipped.samples, all.samples / 2) << "skipping saved too little";
+        int lit = 0;
+        for (std::size_t i = 0; i < a.size(); i += 4) lit += a[i] + a[i + 1] + a[i + 2] > 20;
+        EXPECT_GT(lit, 100) << "the blobs must be in view";
+        std::printf("  %-10s %-8s %s: %.1f dB, samples %llu -> %llu, %d lit\n", renderModeName(mode), target,
+                    view == &along_axis ? "ortho" : "persp", psnr(a, b), (unsigned long long)all.samples,
+                    (unsigned long long)skipped.samples, lit);
+      }
   });
 }

@@ -283,7 +283,7 @@ class Marcher {
   template <typename Stop>
   float nextBrickEntry(const IndexRay& ray, glm::vec3 pos, Stop&& stop) const {
     const float infinity = std::numeric_limits<float>::infinity();
-    // Kept in scalars, not indexed arrays, so that the walk stays in registers.
+    // The walk's state in scalars, not indexed arrays, so that it stays in registers.
     const DdaStart start = ddaStart(ray, pos);
     const float delta[3] = {start.delta[0], start.delta[1], start.delta[2]};
     const std::ptrdiff_t index_step[3] = {start.index_step[0], start.index_step[1], start.index_step[2]};
@@ -547,7 +547,7 @@ class Marcher {
   static void clearWalk(BrickWalk& walk) {
     const float infinity = std::numeric_limits<float>::infinity();
     for (int i = 0; i < BrickWalk::kLanes; ++i) {  // every lane set: the kernel reads whole vectors
-      walk.walking[i] = 0, walk.index[i] = 0, walk.t1[i] = 0.0f, walk.bar[i] = infinity;
+      walk.walking[i] = 0, walk.index[i] = 0, walk.entry[i] = -infinity, walk.t1[i] = 0.0f, walk.bar[i] = infinity;
       for (int a = 0; a < 3; ++a)
         walk.next[a][i] = walk.delta[a][i] = infinity, walk.left[a][i] = 0, walk.index_step[a][i] = 0;
     }
@@ -559,7 +559,8 @@ class Marcher {
       walk.next[a][i] = start.next[a], walk.delta[a][i] = start.delta[a];
       walk.left[a][i] = start.left[a], walk.index_step[a][i] = std::int32_t(start.index_step[a]);
     }
-    walk.index[i] = std::int32_t(start.index), walk.t1[i] = ray.t1, walk.bar[i] = bar;
+    walk.index[i] = std::int32_t(start.index), walk.entry[i] = -std::numeric_limits<float>::infinity();
+    walk.t1[i] = ray.t1, walk.bar[i] = bar;
     walk.walking[i] = 1;
   }
   // Whether the rays of a tile row can walk their bricks side by side: with skipping, and brick
@@ -661,38 +662,56 @@ class Marcher {
     }
   }
 
+  // One ray of the vectorised composite: its terms (the TF, shading and the ray for the light
+  // vectors), the colour so far (premultiplied) and its transmittance.
+  struct CompositeRay {
+    const IndexRay* ray = nullptr;
+    float j = 0.5f;
+    int n = 0;  // lattice samples on the ray
+    SimdComposite terms;
+    float o[3], d[3];
+    float rgb[3] = {0.0f, 0.0f, 0.0f};
+    float transmittance = 1.0f;
+  };
+  void startComposite(CompositeRay& c, const IndexRay& ray, float j) const {
+    c.ray = &ray, c.j = j, c.n = sampleCount(ray, j);
+    c.terms = simd_terms_;
+    for (int a = 0; a < 3; ++a) {
+      c.terms.world_origin[a] = ray.world_origin[a], c.terms.world_direction[a] = ray.world_direction[a];
+      c.o[a] = ray.origin[a], c.d[a] = ray.direction[a];
+    }
+  }
+  // Composites samples [k, end) in one vectorised call (colour, TF, shading and blending); false
+  // once the ray is opaque enough to stop, `end` then past the last sample used.
+  bool compositeSamples(CompositeRay& c, int k, int& end) const {
+    const float stop = 1.0f - p_.march.x;
+    int used = compositeRun(simd_volume_, c.terms, c.o, c.d, c.ray->t0, c.j, step_, k, end - k, stop, c.rgb, &c.transmittance);
+    if (used == end - k && c.transmittance > stop) return true;
+    end = k + used;
+    return false;
+  }
+  glm::vec4 compositeColor(const CompositeRay& c) const { return glm::vec4(c.rgb[0], c.rgb[1], c.rgb[2], 1.0f - c.transmittance); }
+
   // Composite with skipping and the vectorised kernel, the rays [x0, x0 + count) of row y: their
   // bricks walked side by side, then each ray's occupied stretches composited front to back in
   // runs, as composite() does. Adds the pixels to `sum`.
   void addCompositeRow(int x0, int count, int y, int frame, PrimaryRays& rays, Image& sum, std::uint64_t& samples) const {
     primaryRays(p_, x0, y, count, rays);
     IndexRay ray[kPrimaryRayBatch];
-    float j[kPrimaryRayBatch], transmittance[kPrimaryRayBatch], rgb[kPrimaryRayBatch][3] = {};
-    int n[kPrimaryRayBatch] = {};
+    CompositeRay c[kPrimaryRayBatch];
     BrickWalk walk;
     clearWalk(walk);
     for (int i = 0; i < count; ++i) {
       ray[i] = rayAt(rays, i);
-      transmittance[i] = 1.0f;
       if (!(ray[i].t0 < ray[i].t1)) continue;  // misses the volume: background only
-      j[i] = jitter(x0 + i, y, frame), n[i] = sampleCount(ray[i], j[i]);
-      if (n[i] > 0) setWalkLane(walk, i, ray[i], firstSample(ray[i], j[i]), 0.5f);
+      startComposite(c[i], ray[i], jitter(x0 + i, y, frame));
+      if (c[i].n > 0) setWalkLane(walk, i, ray[i], firstSample(ray[i], c[i].j), 0.5f);
     }
-    const float stop = 1.0f - p_.march.x;
     forEachPassingStretch(occupied_keys_.data(), 0, false, walk, count, [&](int i, float t_begin, float t_end, float) {
-      SimdComposite terms = simd_terms_;
-      for (int a = 0; a < 3; ++a) terms.world_origin[a] = ray[i].world_origin[a], terms.world_direction[a] = ray[i].world_direction[a];
-      const float o[3] = {ray[i].origin.x, ray[i].origin.y, ray[i].origin.z};
-      const float d[3] = {ray[i].direction.x, ray[i].direction.y, ray[i].direction.z};
-      return forEachRunOfStretch(ray[i], j[i], n[i], t_begin, t_end, kCompositeRun, samples, [&](int k, int& end) {
-        int used = compositeRun(simd_volume_, terms, o, d, ray[i].t0, j[i], step_, k, end - k, stop, rgb[i], &transmittance[i]);
-        if (used == end - k && transmittance[i] > stop) return true;
-        end = k + used;
-        return false;
-      });
+      return forEachRunOfStretch(ray[i], c[i].j, c[i].n, t_begin, t_end, kCompositeRun, samples,
+                                 [&](int k, int& end) { return compositeSamples(c[i], k, end); });
     });
-    for (int i = 0; i < count; ++i)
-      sum.at(x0 + i, y) += withBackground(glm::vec4(rgb[i][0], rgb[i][1], rgb[i][2], 1.0f - transmittance[i]));
+    for (int i = 0; i < count; ++i) sum.at(x0 + i, y) += withBackground(compositeColor(c[i]));
   }
 
   // The end of a run of samples from k that the vectorised sampler takes in one call:
@@ -759,23 +778,11 @@ class Marcher {
       alpha += w;
       return alpha < early_exit;
     };
-    if (simd_) {
-      // The vectorised kernel composites whole runs (colour, TF, shading and blending).
-      SimdComposite terms = simd_terms_;
-      for (int a = 0; a < 3; ++a) terms.world_origin[a] = ray.world_origin[a], terms.world_direction[a] = ray.world_direction[a];
-      const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
-      const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
-      float transmittance = 1.0f, rgb[3] = {0.0f, 0.0f, 0.0f};
-      const float stop = 1.0f - early_exit;
-      samples += forEachKeptRun(ray, j, n, kCompositeRun, skipping_, [&](int k, int& end) {
-        int used = compositeRun(simd_volume_, terms, o, d, ray.t0, j, step_, k, end - k, stop, rgb, &transmittance);
-        if (used == end - k && transmittance > stop) return true;
-        end = k + used;
-        return false;
-      });
-      color = glm::vec3(rgb[0], rgb[1], rgb[2]);
-      alpha = 1.0f - transmittance;
-      return glm::vec4(color, alpha);
+    if (simd_) {  // the vectorised kernel composites whole runs
+      CompositeRay c;
+      startComposite(c, ray, j);
+      samples += forEachKeptRun(ray, j, n, kCompositeRun, skipping_, [&](int k, int& end) { return compositeSamples(c, k, end); });
+      return compositeColor(c);
     }
     samples += forEachKeptSample(ray, j, n, [&](int, float t, glm::vec3 pos) {
       float v = value(pos);
@@ -923,13 +930,13 @@ class Marcher {
                            float* below, float* above) const {
     primaryRays(p_, x0, y, count, rays);
     IndexRay ray[kPrimaryRayBatch];
-    float j[kPrimaryRayBatch];
+    float j[kPrimaryRayBatch] = {};
     int n[kPrimaryRayBatch] = {};
     BrickWalk walk;
     clearWalk(walk);
     for (int i = 0; i < count; ++i) {
       ray[i] = rayAt(rays, i);
-      found[i] = false;
+      found[i] = false, below[i] = above[i] = 0.0f;
       if (!(ray[i].t0 < ray[i].t1)) continue;  // misses the volume
       if (entersInside(ray[i])) {
         found[i] = true, below[i] = above[i] = ray[i].t0;
@@ -938,19 +945,25 @@ class Marcher {
       j[i] = jitter(x0 + i, y, frame), n[i] = sampleCount(ray[i], j[i]);
       if (n[i] > 0) setWalkLane(walk, i, ray[i], firstSample(ray[i], j[i]), 0.5f);
     }
-    const float iso = p_.march.w;
     forEachPassingStretch(occupied_keys_.data(), 0, false, walk, count, [&](int i, float t_begin, float t_end, float) {
-      const float o[3] = {ray[i].origin.x, ray[i].origin.y, ray[i].origin.z};
-      const float d[3] = {ray[i].direction.x, ray[i].direction.y, ray[i].direction.z};
       return forEachRunOfStretch(ray[i], j[i], n[i], t_begin, t_end, kSimdRunMax, samples, [&](int k, int& end) {
-        const int at = firstAtOrAbove(simd_volume_, o, d, ray[i].t0, j[i], step_, k, end - k, iso, cell_mask_);
-        if (at == end - k) return true;
-        end = k + at + 1;
-        found[i] = true;  // the previous lattice sample (taken or skipped: below iso) brackets it
-        below[i] = end > 1 ? sampleT(ray[i], end - 2, j[i]) : ray[i].t0, above[i] = sampleT(ray[i], end - 1, j[i]);
-        return false;
+        return searchSamples(ray[i], j[i], k, end, found[i], below[i], above[i]);
       });
     });
+  }
+
+  // The vectorised search over samples [k, end): false at the first at or above the iso value,
+  // `end` then past it, with found and the bracket (below, above] of the crossing (the sample
+  // before it, taken or skipped: below iso; t0 for the first).
+  bool searchSamples(const IndexRay& ray, float j, int k, int& end, bool& found, float& below, float& above) const {
+    const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
+    const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
+    const int at = firstAtOrAbove(simd_volume_, o, d, ray.t0, j, step_, k, end - k, p_.march.w, cell_mask_);
+    if (at == end - k) return true;
+    end = k + at + 1;
+    found = true;
+    below = end > 1 ? sampleT(ray, end - 2, j) : ray.t0, above = sampleT(ray, end - 1, j);
+    return false;
   }
 
   // Whether the ray enters inside the surface (its first point at or above iso, e.g. on a clip
@@ -982,15 +995,8 @@ class Marcher {
         found = true;
       };
       if (simd_) {  // runs through the occupied bricks, up to kSimdRunMax samples a call
-        const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
-        const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
-        samples += forEachKeptRun(ray, j, n, kSimdRunMax, skipping_, [&](int k, int& end) {
-          const int at = firstAtOrAbove(simd_volume_, o, d, ray.t0, j, step_, k, end - k, iso, cell_mask_);
-          if (at == end - k) return true;
-          end = k + at + 1;
-          hit(end - 1, sampleT(ray, end - 1, j));
-          return false;
-        });
+        samples += forEachKeptRun(ray, j, n, kSimdRunMax, skipping_,
+                                  [&](int k, int& end) { return searchSamples(ray, j, k, end, found, t_below, t_above); });
       } else {
         samples += forEachKeptSample(ray, j, n, [&](int k, float t, glm::vec3 pos) {
           float v = value(pos);

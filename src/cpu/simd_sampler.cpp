@@ -838,7 +838,7 @@ int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origi
 }
 
 void WalkBricks(const float* HWY_RESTRICT keys, int key_shift, bool negate, BrickWalk& w, int count) {
-  const hn::ScalableTag<float> df;
+  const hn::CappedTag<float, BrickWalk::kLanes> df;  // the lanes of a group divide kLanes
   const hn::RebindToSigned<decltype(df)> di;
   const int lanes = int(hn::Lanes(df));
   const auto infinity = hn::Set(df, std::numeric_limits<float>::infinity());
@@ -871,8 +871,8 @@ void WalkBricks(const float* HWY_RESTRICT keys, int key_shift, bool negate, Bric
       for (; bits != 0; bits &= bits - 1) w.passes[g + hwy::Num0BitsBelowLS1Bit_Nonzero32(bits)] |= uint64_t(1) << s;
     };
     int s = 0;
-    auto last_t = hn::Set(df, -std::numeric_limits<float>::infinity()), last_key = keyOf(index);
-    if (!w.started) record(s++, last_t, last_key);  // the brick the ray starts in
+    auto last_t = hn::Load(df, w.entry + g), last_key = keyOf(index);
+    if (!w.started) record(s++, last_t, last_key);  // the brick the ray starts in (entered at -infinity)
     for (; s < kBrickWalkSlots && !hn::AllFalse(df, walking); ++s) {
       // The axis whose boundary comes first (ties to x, then y), as the scalar walk.
       const auto on_x = hn::And(hn::Le(tx, ty), hn::Le(tx, tz));
@@ -903,6 +903,7 @@ void WalkBricks(const float* HWY_RESTRICT keys, int key_shift, bool negate, Bric
     hn::Store(tx, df, w.next[0] + g), hn::Store(ty, df, w.next[1] + g), hn::Store(tz, df, w.next[2] + g);
     hn::Store(lx, di, w.left[0] + g), hn::Store(ly, di, w.left[1] + g), hn::Store(lz, di, w.left[2] + g);
     hn::Store(index, di, w.index + g);
+    hn::Store(last_t, df, w.entry + g);
     hn::Store(hn::IfThenElseZero(hn::RebindMask(di, walking), one), di, w.walking + g);
     hn::Store(slots, di, w.slots + g);
   }

@@ -151,8 +151,8 @@ void primaryRays(const RenderParams& params, int x0, int y, int count, PrimaryRa
 // The bricks of the empty-space grid (core/empty_space.h) that the rays of a tile row cross,
 // walked side by side, one ray a lane, by the renderer's 3D DDA (Marcher::nextBrickEntry: the
 // same sums and ties, so the same bricks entered at the same t). MIP and MinIP read from it which
-// stretches of a ray's bricks can pass its running extreme; composite and isosurface, which
-// stretches are occupied. One ray at a time, the walk's branch
+// stretches of a ray's bricks can pass its extreme as it was after the guess it took first;
+// composite and isosurface, which stretches are occupied. One ray at a time, the walk's branch
 // on the axis to cross is mispredicted at every few bricks; side by side, a step of all the rays
 // is a few selects and one gather of their bricks' keys.
 //
@@ -171,6 +171,7 @@ struct BrickWalk {
   alignas(64) std::int32_t left[3][kLanes];   // bricks left before the grid ends on each axis
   alignas(64) std::int32_t index_step[3][kLanes];
   alignas(64) std::int32_t index[kLanes];     // of the current brick
+  alignas(64) float entry[kLanes];            // where the ray entered it (-infinity: the first)
   alignas(64) float t1[kLanes];
   alignas(64) float bar[kLanes];              // a brick passes where its key > bar
   alignas(64) std::int32_t walking[kLanes];   // nonzero while the lane has bricks left to walk
@@ -178,8 +179,8 @@ struct BrickWalk {
   // Filled by each call.
   alignas(64) float t_entry[kBrickWalkSlots][kLanes];  // where the ray enters slot s's brick
   alignas(64) float key[kBrickWalkSlots][kLanes];      // that brick's key
-  std::uint64_t passes[kLanes];  // bit s: slot s's key > bar
-  std::int32_t slots[kLanes];    // slots filled
+  alignas(64) std::uint64_t passes[kLanes];  // bit s: slot s's key > bar
+  alignas(64) std::int32_t slots[kLanes];    // slots filled
 };
 // `keys`: the key of brick b at keys[b << key_shift] (for MIP a brick's maximum, BrickGrid::range's
 // y with key_shift 1; for MinIP, with `negate`, minus its minimum; for composite and isosurface
