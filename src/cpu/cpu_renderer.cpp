@@ -955,7 +955,8 @@ class Marcher {
   // The vectorised search over samples [k, end): false at the first at or above the iso value,
   // `end` then past it, with found and the bracket (below, above] of the crossing (the sample
   // before it, taken or skipped: below iso; t0 for the first).
-  bool searchSamples(const IndexRay& ray, float j, int k, int& end, bool& found, float& below, float& above) const {
+  [[gnu::always_inline]] bool searchSamples(const IndexRay& ray, float j, int k, int& end, bool& found, float& below,
+                                            float& above) const {
     const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
     const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
     const int at = firstAtOrAbove(simd_volume_, o, d, ray.t0, j, step_, k, end - k, p_.march.w, cell_mask_);
