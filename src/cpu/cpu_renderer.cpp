@@ -11,6 +11,7 @@
 #include <xmmintrin.h>
 #endif
 
+#include <glm/gtc/type_ptr.hpp>
 #include <tbb/blocked_range2d.h>
 #include <tbb/task_arena.h>
 
@@ -440,7 +441,6 @@ class Marcher {
     const IndexRay* ray = nullptr;
     float j = 0.5f;
     int n = 0;  // lattice samples on the ray
-    float o[3], d[3];
     float lo = std::numeric_limits<float>::infinity(), hi = -std::numeric_limits<float>::infinity();
     double sum = 0.0;
     int skipped = 0;  // samples that are not finite (NaN or Inf voxels): left out of all three
@@ -451,7 +451,6 @@ class Marcher {
   Reduction startReduction(const IndexRay& ray, float j) const {
     Reduction r;
     r.ray = &ray, r.j = j, r.n = sampleCount(ray, j);
-    for (int a = 0; a < 3; ++a) r.o[a] = ray.origin[a], r.d[a] = ray.direction[a];
     return r;
   }
   bool mipMode() const { return p_.mode.x == kModeMip; }
@@ -465,7 +464,7 @@ class Marcher {
     const float stop_hi = p_.mode.x == kModeMip ? p_.dataRange.y : infinity;
     const float stop_lo = p_.mode.x == kModeMinip ? p_.dataRange.x : -infinity;
     if (simd_) {  // the run in one vectorised call
-      end = k + reduceRun(simd_volume_, r.o, r.d, r.ray->t0, r.j, step_, k, end - k, stop_lo, stop_hi, &r.lo, &r.hi,
+      end = k + reduceRun(simd_volume_, glm::value_ptr(r.ray->origin), glm::value_ptr(r.ray->direction), r.ray->t0, r.j, step_, k, end - k, stop_lo, stop_hi, &r.lo, &r.hi,
                           &r.sum, &r.skipped);
       return r.hi < stop_hi && r.lo > stop_lo;
     }
@@ -542,8 +541,9 @@ class Marcher {
     return glm::vec4(glm::vec3(c) * c.a, c.a);
   }
 
-  // The walk side by side (walkBricks): every lane not walking, then lane i set to walk the
-  // bricks of `ray` from the one holding `first`, those with a key above `bar` passing.
+  // The walk side by side (walkBricks): every lane not walking (clearWalk, before any lane is
+  // set), then lane i set to walk the bricks of `ray` from the one holding `first`, those with a
+  // key above `bar` passing.
   static void clearWalk(BrickWalk& walk) {
     const float infinity = std::numeric_limits<float>::infinity();
     for (int i = 0; i < BrickWalk::kLanes; ++i) {  // every lane set: the kernel reads whole vectors
@@ -559,8 +559,7 @@ class Marcher {
       walk.next[a][i] = start.next[a], walk.delta[a][i] = start.delta[a];
       walk.left[a][i] = start.left[a], walk.index_step[a][i] = std::int32_t(start.index_step[a]);
     }
-    walk.index[i] = std::int32_t(start.index), walk.entry[i] = -std::numeric_limits<float>::infinity();
-    walk.t1[i] = ray.t1, walk.bar[i] = bar;
+    walk.index[i] = std::int32_t(start.index), walk.t1[i] = ray.t1, walk.bar[i] = bar;
     walk.walking[i] = 1;
   }
   // Whether the rays of a tile row can walk their bricks side by side: with skipping, and brick
@@ -627,25 +626,33 @@ class Marcher {
     return true;
   }
 
+  // The rays [x0, x0 + count) of row y, set up in `ray` (from `rays`), and `walk` cleared; calls
+  // start(i, j) for each ray i that meets the volume (j its jitter), which may set its lane.
+  template <typename Start>
+  void startRow(int x0, int count, int y, int frame, PrimaryRays& rays, IndexRay* ray, BrickWalk& walk, Start&& start) const {
+    primaryRays(p_, x0, y, count, rays);
+    clearWalk(walk);
+    for (int i = 0; i < count; ++i) {
+      ray[i] = rayAt(rays, i);
+      if (ray[i].t0 < ray[i].t1) start(i, jitter(x0 + i, y, frame));  // else background only
+    }
+  }
+
   // MIP and MinIP with skipping, a row [x0, x0 + count) of a tile strip after its first: the
   // rays' guesses from the row above (`column_hints`, which keep this row's for the next), their
   // walks side by side, then each ray's stretches. Adds the pixels to `sum`.
   void addExtremeRow(int x0, int count, int y, int frame, PrimaryRays& rays, ExtremeHint* column_hints, Image& sum,
                      std::uint64_t& samples) const {
-    primaryRays(p_, x0, y, count, rays);
     IndexRay ray[kPrimaryRayBatch];
     Reduction r[kPrimaryRayBatch];
     BrickWalk walk;
-    clearWalk(walk);
-    for (int i = 0; i < count; ++i) {
-      ray[i] = rayAt(rays, i);
-      if (!(ray[i].t0 < ray[i].t1)) continue;  // misses the volume: background only
-      r[i] = startReduction(ray[i], jitter(x0 + i, y, frame));
-      if (r[i].n == 0) continue;
+    startRow(x0, count, y, frame, rays, ray, walk, [&](int i, float j) {
+      r[i] = startReduction(ray[i], j);
+      if (r[i].n == 0) return;
       r[i].hint = column_hints[i];
-      const glm::vec3 first = firstSample(ray[i], r[i].j);
+      const glm::vec3 first = firstSample(ray[i], j);
       if (takeGuess(r[i], first)) setWalkLane(walk, i, ray[i], first, extremeBar(r[i]));
-    }
+    });
     // A stretch is taken where its bricks can still pass the ray's extreme (false once it can stop).
     forEachPassingStretch(mipMode() ? &grid_.range[0].y : &grid_.range[0].x, 1, !mipMode(), walk, count,
                           [&](int i, float t_begin, float t_end, float key) {
@@ -669,23 +676,19 @@ class Marcher {
     float j = 0.5f;
     int n = 0;  // lattice samples on the ray
     SimdComposite terms;
-    float o[3], d[3];
     float rgb[3] = {0.0f, 0.0f, 0.0f};
     float transmittance = 1.0f;
   };
   void startComposite(CompositeRay& c, const IndexRay& ray, float j) const {
     c.ray = &ray, c.j = j, c.n = sampleCount(ray, j);
     c.terms = simd_terms_;
-    for (int a = 0; a < 3; ++a) {
-      c.terms.world_origin[a] = ray.world_origin[a], c.terms.world_direction[a] = ray.world_direction[a];
-      c.o[a] = ray.origin[a], c.d[a] = ray.direction[a];
-    }
+    for (int a = 0; a < 3; ++a) c.terms.world_origin[a] = ray.world_origin[a], c.terms.world_direction[a] = ray.world_direction[a];
   }
   // Composites samples [k, end) in one vectorised call (colour, TF, shading and blending); false
   // once the ray is opaque enough to stop, `end` then past the last sample used.
   bool compositeSamples(CompositeRay& c, int k, int& end) const {
     const float stop = 1.0f - p_.march.x;
-    int used = compositeRun(simd_volume_, c.terms, c.o, c.d, c.ray->t0, c.j, step_, k, end - k, stop, c.rgb, &c.transmittance);
+    int used = compositeRun(simd_volume_, c.terms, glm::value_ptr(c.ray->origin), glm::value_ptr(c.ray->direction), c.ray->t0, c.j, step_, k, end - k, stop, c.rgb, &c.transmittance);
     if (used == end - k && c.transmittance > stop) return true;
     end = k + used;
     return false;
@@ -696,17 +699,13 @@ class Marcher {
   // bricks walked side by side, then each ray's occupied stretches composited front to back in
   // runs, as composite() does. Adds the pixels to `sum`.
   void addCompositeRow(int x0, int count, int y, int frame, PrimaryRays& rays, Image& sum, std::uint64_t& samples) const {
-    primaryRays(p_, x0, y, count, rays);
     IndexRay ray[kPrimaryRayBatch];
     CompositeRay c[kPrimaryRayBatch];
     BrickWalk walk;
-    clearWalk(walk);
-    for (int i = 0; i < count; ++i) {
-      ray[i] = rayAt(rays, i);
-      if (!(ray[i].t0 < ray[i].t1)) continue;  // misses the volume: background only
-      startComposite(c[i], ray[i], jitter(x0 + i, y, frame));
-      if (c[i].n > 0) setWalkLane(walk, i, ray[i], firstSample(ray[i], c[i].j), 0.5f);
-    }
+    startRow(x0, count, y, frame, rays, ray, walk, [&](int i, float j) {
+      startComposite(c[i], ray[i], j);
+      if (c[i].n > 0) setWalkLane(walk, i, ray[i], firstSample(ray[i], j), 0.5f);
+    });
     forEachPassingStretch(occupied_keys_.data(), 0, false, walk, count, [&](int i, float t_begin, float t_end, float) {
       return forEachRunOfStretch(ray[i], c[i].j, c[i].n, t_begin, t_end, kCompositeRun, samples,
                                  [&](int k, int& end) { return compositeSamples(c[i], k, end); });
@@ -928,23 +927,19 @@ class Marcher {
   // bracket (below[i], above[i]] of ray i's first crossing.
   void searchIsosurfaceRow(int x0, int count, int y, PrimaryRays& rays, int frame, std::uint64_t& samples, bool* found,
                            float* below, float* above) const {
-    primaryRays(p_, x0, y, count, rays);
     IndexRay ray[kPrimaryRayBatch];
     float j[kPrimaryRayBatch] = {};
     int n[kPrimaryRayBatch] = {};
     BrickWalk walk;
-    clearWalk(walk);
-    for (int i = 0; i < count; ++i) {
-      ray[i] = rayAt(rays, i);
-      found[i] = false, below[i] = above[i] = 0.0f;
-      if (!(ray[i].t0 < ray[i].t1)) continue;  // misses the volume
+    std::fill_n(found, count, false), std::fill_n(below, count, 0.0f), std::fill_n(above, count, 0.0f);
+    startRow(x0, count, y, frame, rays, ray, walk, [&](int i, float jitter_i) {
       if (entersInside(ray[i])) {
         found[i] = true, below[i] = above[i] = ray[i].t0;
-        continue;
+        return;
       }
-      j[i] = jitter(x0 + i, y, frame), n[i] = sampleCount(ray[i], j[i]);
+      j[i] = jitter_i, n[i] = sampleCount(ray[i], j[i]);
       if (n[i] > 0) setWalkLane(walk, i, ray[i], firstSample(ray[i], j[i]), 0.5f);
-    }
+    });
     forEachPassingStretch(occupied_keys_.data(), 0, false, walk, count, [&](int i, float t_begin, float t_end, float) {
       return forEachRunOfStretch(ray[i], j[i], n[i], t_begin, t_end, kSimdRunMax, samples, [&](int k, int& end) {
         return searchSamples(ray[i], j[i], k, end, found[i], below[i], above[i]);
@@ -957,9 +952,7 @@ class Marcher {
   // before it, taken or skipped: below iso; t0 for the first).
   [[gnu::always_inline]] bool searchSamples(const IndexRay& ray, float j, int k, int& end, bool& found, float& below,
                                             float& above) const {
-    const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
-    const float d[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
-    const int at = firstAtOrAbove(simd_volume_, o, d, ray.t0, j, step_, k, end - k, p_.march.w, cell_mask_);
+    const int at = firstAtOrAbove(simd_volume_, glm::value_ptr(ray.origin), glm::value_ptr(ray.direction), ray.t0, j, step_, k, end - k, p_.march.w, cell_mask_);
     if (at == end - k) return true;
     end = k + at + 1;
     found = true;
