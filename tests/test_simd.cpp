@@ -69,6 +69,15 @@ void compareAlongRandomRays(std::array<std::int64_t, 3> dims) {
     ASSERT_EQ(run_lo, lo) << scalarTypeName(v.type) << " ray " << ray;
     ASSERT_EQ(run_hi, hi) << scalarTypeName(v.type) << " ray " << ray;
     ASSERT_NEAR(run_sum, sum, 1e-5 * count * std::max(std::abs(lo), std::abs(hi)) + 1e-6);
+    // Each fold on its own (as MIP, MinIP and average ask for them) gives the same number.
+    float only_lo = inf, only_hi = -inf;
+    double only_sum = 0.0;
+    EXPECT_EQ(reduceRun(sv, o, d, t0, j, step, first, count, -inf, inf, &only_lo, nullptr, nullptr), count);
+    EXPECT_EQ(reduceRun(sv, o, d, t0, j, step, first, count, -inf, inf, nullptr, &only_hi, nullptr), count);
+    EXPECT_EQ(reduceRun(sv, o, d, t0, j, step, first, count, -inf, inf, nullptr, nullptr, &only_sum), count);
+    ASSERT_EQ(only_lo, run_lo) << scalarTypeName(v.type) << " ray " << ray;
+    ASSERT_EQ(only_hi, run_hi) << scalarTypeName(v.type) << " ray " << ray;
+    ASSERT_EQ(only_sum, run_sum) << scalarTypeName(v.type) << " ray " << ray;
     // Stopping at a maximum (MIP at the volume's maximum): up to and including the first
     // sample at or above it.
     const float stop = out[count / 2];
@@ -78,6 +87,9 @@ void compareAlongRandomRays(std::array<std::int64_t, 3> dims) {
     ASSERT_EQ(reduceRun(sv, o, d, t0, j, step, first, count, -inf, stop, &stop_lo, &stop_hi, &stop_sum),
               expected_folded);
     ASSERT_EQ(stop_hi, *std::max_element(out, out + expected_folded));
+    float stop_only_hi = -inf;
+    ASSERT_EQ(reduceRun(sv, o, d, t0, j, step, first, count, -inf, stop, nullptr, &stop_only_hi, nullptr), expected_folded);
+    ASSERT_EQ(stop_only_hi, stop_hi);
   }
 }
 

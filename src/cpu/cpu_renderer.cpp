@@ -464,8 +464,11 @@ class Marcher {
     const float stop_hi = p_.mode.x == kModeMip ? p_.dataRange.y : infinity;
     const float stop_lo = p_.mode.x == kModeMinip ? p_.dataRange.x : -infinity;
     if (simd_) {  // the run in one vectorised call
-      end = k + reduceRun(simd_volume_, glm::value_ptr(r.ray->origin), glm::value_ptr(r.ray->direction), r.ray->t0, r.j, step_, k, end - k, stop_lo, stop_hi, &r.lo, &r.hi,
-                          &r.sum, &r.skipped);
+      // Only what the mode reads is folded (reductionColor, extremeBar).
+      const int mode = p_.mode.x;
+      end = k + reduceRun(simd_volume_, glm::value_ptr(r.ray->origin), glm::value_ptr(r.ray->direction), r.ray->t0, r.j, step_, k, end - k, stop_lo, stop_hi,
+                          mode == kModeMinip ? &r.lo : nullptr, mode == kModeMip ? &r.hi : nullptr,
+                          mode == kModeAverage ? &r.sum : nullptr, &r.skipped);
       return r.hi < stop_hi && r.lo > stop_lo;
     }
     for (int i = k; i < end; ++i) {
