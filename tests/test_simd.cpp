@@ -78,6 +78,20 @@ void compareAlongRandomRays(std::array<std::int64_t, 3> dims) {
     ASSERT_EQ(only_lo, run_lo) << scalarTypeName(v.type) << " ray " << ray;
     ASSERT_EQ(only_hi, run_hi) << scalarTypeName(v.type) << " ray " << ray;
     ASSERT_EQ(only_sum, run_sum) << scalarTypeName(v.type) << " ray " << ray;
+    // ... and each takes the values so far with it, as a ray's runs follow one another: from a
+    // minimum and maximum inside the run's range (the run's extremes win) and outside it (they
+    // stay), and a sum so far (the run's is added).
+    const float middle = out[count / 2];
+    for (float before : {middle, lo - 1.0f, hi + 1.0f}) {
+      float carried_lo = before, carried_hi = before;
+      reduceRun(sv, o, d, t0, j, step, first, count, -inf, inf, &carried_lo, nullptr, nullptr);
+      reduceRun(sv, o, d, t0, j, step, first, count, -inf, inf, nullptr, &carried_hi, nullptr);
+      ASSERT_EQ(carried_lo, std::min(before, run_lo)) << scalarTypeName(v.type) << " ray " << ray;
+      ASSERT_EQ(carried_hi, std::max(before, run_hi)) << scalarTypeName(v.type) << " ray " << ray;
+    }
+    double carried_sum = 1000.0;
+    reduceRun(sv, o, d, t0, j, step, first, count, -inf, inf, nullptr, nullptr, &carried_sum);
+    ASSERT_EQ(carried_sum, 1000.0 + run_sum) << scalarTypeName(v.type) << " ray " << ray;
     // Stopping at a maximum (MIP at the volume's maximum): up to and including the first
     // sample at or above it.
     const float stop = out[count / 2];
@@ -90,6 +104,11 @@ void compareAlongRandomRays(std::array<std::int64_t, 3> dims) {
     float stop_only_hi = -inf;
     ASSERT_EQ(reduceRun(sv, o, d, t0, j, step, first, count, -inf, stop, nullptr, &stop_only_hi, nullptr), expected_folded);
     ASSERT_EQ(stop_only_hi, stop_hi);
+    // Stopping at a minimum (MinIP at the volume's minimum), the minimum alone.
+    const int expected_folded_lo = 1 + int(std::find_if(out, out + count, [&](float x) { return x <= stop; }) - out);
+    float stop_only_lo = inf;
+    ASSERT_EQ(reduceRun(sv, o, d, t0, j, step, first, count, stop, inf, &stop_only_lo, nullptr, nullptr), expected_folded_lo);
+    ASSERT_EQ(stop_only_lo, *std::min_element(out, out + expected_folded_lo));
   }
 }
 

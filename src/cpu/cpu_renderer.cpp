@@ -435,8 +435,10 @@ class Marcher {
     return best;
   }
 
-  // One ray of MIP, MinIP or average: the minimum, maximum and sum of the samples taken so far,
-  // and for MIP and MinIP with skipping, the guess it took first and the samples taken.
+  // One ray of MIP, MinIP or average: the minimum, maximum and sum of the samples taken so far
+  // (the vectorised kernel folds only the one the mode reads, and leaves the others at their
+  // starting values), and for MIP and MinIP with skipping, the guess it took first and the
+  // samples taken.
   struct Reduction {
     const IndexRay* ray = nullptr;
     float j = 0.5f;

@@ -384,8 +384,8 @@ void SamplePointsOf(const SimdVolume& v, const float* HWY_RESTRICT x, const floa
     hn::StoreU(lattice.Trilinear(hn::LoadU(df, x + i), hn::LoadU(df, y + i), hn::LoadU(df, z + i)), df, out + i);
 }
 
-// kLow, kHigh, kSum: which of the three are folded (each mode uses one: MIP only the maximum,
-// which measured 2.6 % faster on the brain MIP than folding all three).
+// kLow, kHigh, kSum: which of the three are folded. Each mode reads one (MIP the maximum): folding
+// only that one measured 4-12 % faster on the brain and chest MIP than folding all three.
 template <ScalarType kType, bool kLow, bool kHigh, bool kSum>
 int ReduceRunOf(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
                 int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum, int* skipped) {

@@ -73,11 +73,13 @@ void bisectCrossings(const SimdVolume& volume, const RayBatch& rays, int count, 
 void samplePoints(const SimdVolume& volume, const float* x, const float* y, const float* z, int count, float* out);
 
 // The minimum, maximum and sum of samples [first, first + count) of the ray (as in
-// sampleRun), folded into *lo, *hi and *sum: MIP, MinIP and average in one pass. Either all
-// three are given, or one of them (the others null): then only that one is folded, as each
-// mode needs. Stops after the first sample at or above stop_hi or at or below stop_lo;
-// returns the number of samples folded. Samples that are not finite (NaN, ±Inf) are left out
-// and counted in *skipped (when given).
+// sampleRun), folded into *lo, *hi and *sum (which hold the values so far: the run's minimum
+// and maximum are taken with them, its sum added): MIP, MinIP and average in one pass. Either
+// all three are given, or one of them (the others null): then only that one is folded, as each
+// mode needs; other combinations are refused (VOXRAY_CHECK). Stops after the first sample at
+// or above stop_hi or at or below stop_lo, whatever is folded; returns the number of samples
+// folded. Samples that are not finite (NaN, ±Inf) are left out and counted in *skipped (when
+// given).
 int reduceRun(const SimdVolume& volume, const float origin[3], const float direction[3], float t0, float j,
               float step, int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum,
               int* skipped = nullptr);
