@@ -409,8 +409,10 @@ int ReduceRunOf(const SimdVolume& v, const float* origin, const float* direction
       folded = i + int(hn::FindFirstTrue(df, stop)) + 1;
       valid = hn::FirstN(df, size_t(folded - i));
     }
-    if (skipped) *skipped += int(hn::CountTrue(df, hn::AndNot(finite, valid)));
-    valid = hn::And(valid, finite);
+    if constexpr (floats) {  // other voxels are always finite
+      if (skipped) *skipped += int(hn::CountTrue(df, hn::AndNot(finite, valid)));
+      valid = hn::And(valid, finite);
+    }
     if constexpr (kLow) low = hn::IfThenElse(valid, hn::Min(low, value), low);
     if constexpr (kHigh) high = hn::IfThenElse(valid, hn::Max(high, value), high);
     if constexpr (kSum) total = hn::Add(total, hn::IfThenElseZero(valid, value));
@@ -826,12 +828,17 @@ int FirstAtOrAbove(const SimdVolume& v, const float* origin, const float* direct
 int ReduceRun(const SimdVolume& v, const float* origin, const float* direction, float t0, float j, float step,
               int first, int count, float stop_lo, float stop_hi, float* lo, float* hi, double* sum, int* skipped) {
   return ForVoxelType(v.type, [&](auto type) {
-    constexpr ScalarType kType = decltype(type)::value;
-    if (!lo && hi && !sum) return ReduceRunOf<kType, false, true, false>(v, origin, direction, t0, j, step, first, count, stop_lo, stop_hi, lo, hi, sum, skipped);
-    if (lo && !hi && !sum) return ReduceRunOf<kType, true, false, false>(v, origin, direction, t0, j, step, first, count, stop_lo, stop_hi, lo, hi, sum, skipped);
-    if (!lo && !hi && sum) return ReduceRunOf<kType, false, false, true>(v, origin, direction, t0, j, step, first, count, stop_lo, stop_hi, lo, hi, sum, skipped);
+    auto folding = [&](auto low, auto high, auto total) {  // std::bool_constant: which to fold
+      return ReduceRunOf<decltype(type)::value, decltype(low)::value, decltype(high)::value, decltype(total)::value>(
+          v, origin, direction, t0, j, step, first, count, stop_lo, stop_hi, lo, hi, sum, skipped);
+    };
+    using Yes = std::true_type;
+    using No = std::false_type;
+    if (!lo && hi && !sum) return folding(No(), Yes(), No());
+    if (lo && !hi && !sum) return folding(Yes(), No(), No());
+    if (!lo && !hi && sum) return folding(No(), No(), Yes());
     VOXRAY_CHECK(lo && hi && sum);
-    return ReduceRunOf<kType, true, true, true>(v, origin, direction, t0, j, step, first, count, stop_lo, stop_hi, lo, hi, sum, skipped);
+    return folding(Yes(), Yes(), Yes());
   });
 }
 
