@@ -283,9 +283,16 @@ void yPairsMatchTheVolume(std::array<std::int64_t, 3> dims) {
   const YPairCopy on_one_thread = yPairs(v, 1);  // --threads 1: the same bytes
   ASSERT_EQ(on_one_thread.size(), pairs.size());
   EXPECT_EQ(std::memcmp(on_one_thread.data(), pairs.data(), pairs.size()), 0);
-  const SimdVolume plain = makeSimdVolume(v), paired = makeSimdVolume(v, &pairs);
+  SimdVolume plain = makeSimdVolume(v), paired = makeSimdVolume(v, &pairs);
   ASSERT_EQ(plain.y_pairs, nullptr);
   ASSERT_EQ(paired.y_pairs, pairs.data());
+  EXPECT_EQ(paired.plain_loads, simdPrefersPlainLoads());
+  EXPECT_FALSE(plain.plain_loads) << "plain loads read the y-pair copy only";
+  // The copy read by gathers (`paired`) and by plain loads with the TF entry by entry
+  // (`loaded`), whichever this processor prefers: the same numbers.
+  paired.plain_loads = false;
+  SimdVolume loaded = paired;
+  loaded.plain_loads = true;
   // A TF that shows every value, shaded from a third of the range up, with a headlight.
   std::vector<float> table(4 * 256);
   for (int e = 0; e < 256; ++e) {
@@ -310,24 +317,31 @@ void yPairsMatchTheVolume(std::array<std::int64_t, 3> dims) {
     float o[3] = {pos(rng), pos(rng), pos(rng)}, d[3] = {dir(rng), dir(rng), dir(rng)};
     const float t0 = 0.1f, j = 0.61f, step = 0.35f;
     const int first = ray % 7, count = 1 + ray % kSimdRunMax;
-    float a[kSimdRunMax], b[kSimdRunMax];
-    sampleRun(plain, o, d, t0, j, step, first, count, a);
-    sampleRun(paired, o, d, t0, j, step, first, count, b);
-    for (int i = 0; i < count; ++i) ASSERT_EQ(a[i], b[i]) << "ray " << ray << " sample " << i;
-    float lo[2] = {inf, inf}, hi[2] = {-inf, -inf};
-    double sum[2] = {0.0, 0.0};
-    reduceRun(plain, o, d, t0, j, step, first, count, -inf, inf, &lo[0], &hi[0], &sum[0]);
-    reduceRun(paired, o, d, t0, j, step, first, count, -inf, inf, &lo[1], &hi[1], &sum[1]);
-    ASSERT_EQ(lo[0], lo[1]);
-    ASSERT_EQ(hi[0], hi[1]);
-    ASSERT_EQ(sum[0], sum[1]);
     for (int c = 0; c < 3; ++c) terms.world_direction[c] = d[c];
-    float color[2][3] = {{0, 0, 0}, {0, 0, 0}}, transmittance[2] = {1.0f, 1.0f};
-    const int used0 = compositeRun(plain, terms, o, d, t0, j, step, first, count, 0.05f, color[0], &transmittance[0]);
-    const int used1 = compositeRun(paired, terms, o, d, t0, j, step, first, count, 0.05f, color[1], &transmittance[1]);
-    ASSERT_EQ(used0, used1) << "ray " << ray;
-    ASSERT_EQ(transmittance[0], transmittance[1]) << "ray " << ray;
-    for (int c = 0; c < 3; ++c) ASSERT_EQ(color[0][c], color[1][c]) << "ray " << ray << " channel " << c;
+    SimdComposite by_entry = terms;
+    by_entry.tf_rgba = table.data();
+    const SimdVolume* reads[3] = {&plain, &paired, &loaded};
+    const SimdComposite* tfs[3] = {&terms, &terms, &by_entry};
+    float a[3][kSimdRunMax], lo[3], hi[3], color[3][3], transmittance[3];
+    double sum[3];
+    int used[3];
+    for (int r = 0; r < 3; ++r) {
+      sampleRun(*reads[r], o, d, t0, j, step, first, count, a[r]);
+      lo[r] = inf, hi[r] = -inf, sum[r] = 0.0;
+      reduceRun(*reads[r], o, d, t0, j, step, first, count, -inf, inf, &lo[r], &hi[r], &sum[r]);
+      color[r][0] = color[r][1] = color[r][2] = 0.0f, transmittance[r] = 1.0f;
+      used[r] = compositeRun(*reads[r], *tfs[r], o, d, t0, j, step, first, count, 0.05f, color[r], &transmittance[r]);
+    }
+    for (int r = 1; r < 3; ++r) {
+      SCOPED_TRACE(r == 1 ? "y-pair copy by gathers" : "y-pair copy by plain loads, TF entry by entry");
+      for (int i = 0; i < count; ++i) ASSERT_EQ(a[0][i], a[r][i]) << "ray " << ray << " sample " << i;
+      ASSERT_EQ(lo[0], lo[r]);
+      ASSERT_EQ(hi[0], hi[r]);
+      ASSERT_EQ(sum[0], sum[r]);
+      ASSERT_EQ(used[0], used[r]) << "ray " << ray;
+      ASSERT_EQ(transmittance[0], transmittance[r]) << "ray " << ray;
+      for (int c = 0; c < 3; ++c) ASSERT_EQ(color[0][c], color[r][c]) << "ray " << ray << " channel " << c;
+    }
   }
 }
 

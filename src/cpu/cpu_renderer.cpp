@@ -125,6 +125,7 @@ class Marcher {
     if (simd_) {
       simd_volume_ = makeSimdVolume(volume, &y_pairs);
       simd_terms_.tf_channels = tf_step_channels.data();
+      simd_terms_.tf_rgba = simd_volume_.plain_loads ? &tf_step.rgba[0].x : nullptr;
       simd_terms_.tf_size = int(tf_step.rgba.size());
       simd_terms_.tf_lo = tf_step.lo;
       simd_terms_.tf_scale = tf_step.scale;

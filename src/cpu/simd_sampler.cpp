@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <limits>
+#include <cstring>
 #include <optional>
 #include <type_traits>
 
@@ -44,6 +45,65 @@ HWY_INLINE void GatherWordPairs(DI di, const int32_t* base, hn::Vec<DI> offset, 
 #endif
 }
 
+// The 32-bit words at byte offsets `offset` from `base`, as GatherOffset reads them, by one
+// plain load a lane through memory. On the AMD EPYC of docs/RENDERING.md a 16-lane gather is
+// microcoded and takes longer than 16 loads, 16 stores and a vector load.
+template <class DI>
+HWY_INLINE hn::Vec<DI> LoadWordsPlainly(DI di, const int32_t* base, hn::Vec<DI> offset) {
+  constexpr size_t kMax = hn::MaxLanes(DI());
+  alignas(64) int32_t at[kMax], words[kMax];
+  hn::Store(offset, di, at);
+  const auto* bytes = reinterpret_cast<const std::uint8_t*>(base);
+  for (size_t lane = 0; lane < hn::Lanes(di); ++lane) std::memcpy(&words[lane], bytes + at[lane], 4);
+  return hn::Load(di, words);
+}
+
+// The TF's entries `cell` and `cell` + 1 of all four channels per lane, from the table entry by
+// entry (RGBA), by one 32-byte load a lane and an 8 x 8 transpose in each half of the lanes:
+// 16 loads and 24 shuffles where the channel-major table takes eight 8-lane 64-bit gathers.
+// 16-lane (AVX-512) targets only; entries[c] is channel c of entry `cell`, entries[4 + c] of
+// `cell` + 1.
+#if HWY_TARGET <= HWY_AVX3
+inline constexpr bool kTfByEntry = true;
+// GCC 12 takes the intrinsics' undefined pass-through operands (_mm512_undefined_ps) for
+// uninitialised values once they are inlined here.
+HWY_DIAGNOSTICS(push)
+HWY_DIAGNOSTICS_OFF(disable : 4701, ignored "-Wmaybe-uninitialized")
+template <class DF>
+HWY_INLINE void TfEntriesPlainly(DF df, const float* rgba, hn::Vec<hn::RebindToSigned<DF>> cell, hn::Vec<DF> entries[8]) {
+  static_assert(hn::MaxLanes(DF()) == 16, "an AVX-512 vector of floats");
+  const hn::RebindToSigned<DF> di;
+  alignas(64) int32_t at[16];
+  hn::Store(cell, di, at);
+  __m512 row[8];  // row l: lane l's two entries in the low half, lane l + 8's in the high half
+  for (int l = 0; l < 8; ++l)
+    row[l] = _mm512_insertf32x8(_mm512_zextps256_ps512(_mm256_loadu_ps(rgba + 4 * at[l])), _mm256_loadu_ps(rgba + 4 * at[l + 8]), 1);
+  __m512 pairs[8], quads[8];
+  for (int k = 0; k < 4; ++k) {
+    pairs[2 * k] = _mm512_unpacklo_ps(row[2 * k], row[2 * k + 1]);
+    pairs[2 * k + 1] = _mm512_unpackhi_ps(row[2 * k], row[2 * k + 1]);
+  }
+  for (int k = 0; k < 2; ++k) {  // quads[4k + c]: element c (low 128 bits) and c + 4 of rows 4k .. 4k + 3
+    quads[4 * k + 0] = _mm512_shuffle_ps(pairs[4 * k + 0], pairs[4 * k + 2], 0x44);
+    quads[4 * k + 1] = _mm512_shuffle_ps(pairs[4 * k + 0], pairs[4 * k + 2], 0xEE);
+    quads[4 * k + 2] = _mm512_shuffle_ps(pairs[4 * k + 1], pairs[4 * k + 3], 0x44);
+    quads[4 * k + 3] = _mm512_shuffle_ps(pairs[4 * k + 1], pairs[4 * k + 3], 0xEE);
+  }
+  const __m512i first = _mm512_setr_epi32(0, 1, 2, 3, 16, 17, 18, 19, 8, 9, 10, 11, 24, 25, 26, 27);
+  const __m512i second = _mm512_setr_epi32(4, 5, 6, 7, 20, 21, 22, 23, 12, 13, 14, 15, 28, 29, 30, 31);
+  for (int c = 0; c < 4; ++c) {
+    entries[c] = hn::Vec<DF>{_mm512_permutex2var_ps(quads[c], first, quads[c + 4])};
+    entries[4 + c] = hn::Vec<DF>{_mm512_permutex2var_ps(quads[c], second, quads[c + 4])};
+  }
+  (void)df;
+}
+HWY_DIAGNOSTICS(pop)
+#else
+inline constexpr bool kTfByEntry = false;
+template <class DF>
+HWY_INLINE void TfEntriesPlainly(DF, const float*, hn::Vec<hn::RebindToSigned<DF>>, hn::Vec<DF>*) {}
+#endif
+
 // The volume as broadcast vectors, and its reads, for voxels of type kType (u8, u16, i16 or
 // f32: a compile-time choice, so that no read branches on the type). Gathers have 32-bit
 // lanes; 8- and 16-bit voxels come from 32-bit words that lie inside the data (shifted per
@@ -64,16 +124,20 @@ struct Lattice {
   bool rows;      // every axis has >= 4 voxels: the 12-row gradient can be used
   const int32_t* y_pair_base;  // 8-bit voxels: the y-pair copy (SimdVolume::y_pairs), or null
   bool y_pairs;
+  bool plain_loads;  // the copy's words by plain loads (SimdVolume::plain_loads)
   VF max_x, max_y, max_z;
   VI lo_x, lo_y, lo_z, bytes, ox, oy, oz, last_word;  // ox, oy, oz: byte offsets of the upper neighbours
 
-  explicit Lattice(const SimdVolume& volume)
+  // `plain_loads`: whether this kernel may read the y-pair copy by plain loads where the volume
+  // asks for it (the isosurface kernels keep the gathers: see their callers).
+  explicit Lattice(const SimdVolume& volume, bool may_load_plainly = true)
       : v(volume),
         base(reinterpret_cast<const int32_t*>(volume.data)),
         pairs(volume.dx == 1 && size < 4),
         rows(volume.max[0] >= 3.0f && volume.max[1] >= 3.0f && volume.max[2] >= 3.0f),
         y_pair_base(reinterpret_cast<const int32_t*>(volume.y_pairs)),
         y_pairs(kType == ScalarType::u8 && volume.y_pairs != nullptr),
+        plain_loads(y_pairs && volume.plain_loads && may_load_plainly),
         max_x(hn::Set(df, volume.max[0])), max_y(hn::Set(df, volume.max[1])), max_z(hn::Set(df, volume.max[2])),
         lo_x(hn::Set(di, volume.lower_max[0])), lo_y(hn::Set(di, volume.lower_max[1])), lo_z(hn::Set(di, volume.lower_max[2])),
         bytes(hn::Set(di, size)),
@@ -131,7 +195,11 @@ struct Lattice {
   }
   // 8-bit voxels with the y-pair copy: the word at voxel offset `offset`, which holds voxels
   // (x, y), (x, y + 1), (x + 1, y), (x + 1, y + 1) of its plane in bytes 0-3, and one of them.
-  hn::Vec<DU> PairWord(VI offset) const { return hn::BitCast(du, hn::GatherOffset(di, y_pair_base, hn::ShiftLeft<1>(offset))); }
+  hn::Vec<DU> PairWord(VI offset) const {
+    const auto bytes = hn::ShiftLeft<1>(offset);
+    if (plain_loads) return hn::BitCast(du, LoadWordsPlainly(di, y_pair_base, bytes));
+    return hn::BitCast(du, hn::GatherOffset(di, y_pair_base, bytes));
+  }
   // The pair words at voxel offsets `offset` and `offset` + 2 (adjacent in the copy), together.
   void PairWordsTwoApart(VI offset, hn::Vec<DU>& first, hn::Vec<DU>& second) const {
     VI a, b;
@@ -355,7 +423,7 @@ void BisectCrossingsOf(const SimdVolume& v, const RayBatch& rays, int count, con
                        const float* HWY_RESTRICT t_above, float iso, int steps, float* HWY_RESTRICT t_hit) {
   const hn::ScalableTag<float> df;
   const int lanes = int(hn::Lanes(df));
-  const Lattice<decltype(df), kType> lattice(v);
+  const Lattice<decltype(df), kType> lattice(v, false);  // gathers, as the search (FirstAtOrAboveOf)
   const auto half = hn::Set(df, 0.5f), level = hn::Set(df, iso);
   for (int i = 0; i < count; i += lanes) {
     const auto ox = hn::LoadU(df, rays.origin_x + i), oy = hn::LoadU(df, rays.origin_y + i), oz = hn::LoadU(df, rays.origin_z + i);
@@ -379,7 +447,7 @@ void SamplePointsOf(const SimdVolume& v, const float* HWY_RESTRICT x, const floa
                     const float* HWY_RESTRICT z, int count, float* HWY_RESTRICT out) {
   const hn::ScalableTag<float> df;
   const int lanes = int(hn::Lanes(df));
-  const Lattice<decltype(df), kType> lattice(v);
+  const Lattice<decltype(df), kType> lattice(v, false);  // gathers, as the search (FirstAtOrAboveOf)
   for (int i = 0; i < count; i += lanes)
     hn::StoreU(lattice.Trilinear(hn::LoadU(df, x + i), hn::LoadU(df, y + i), hn::LoadU(df, z + i)), df, out + i);
 }
@@ -429,7 +497,8 @@ int FirstAtOrAboveOf(const SimdVolume& v, const float* origin, const float* dire
                      int first, int count, float level, const std::uint8_t* cell_mask) {
   const hn::ScalableTag<float> df;
   const int lanes = int(hn::Lanes(df));
-  const Lattice<decltype(df), kType> lattice(v);
+  // Gathers: with plain loads the chest isosurface read 1.026/1.026/1.033 (paired rounds, B/A).
+  const Lattice<decltype(df), kType> lattice(v, false);
   const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
   const auto at_least = hn::Set(df, level);
   for (int i = 0; i < count; i += lanes) {
@@ -556,6 +625,10 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
   bool last_visible = false;
   const bool masked = s.cell_mask != nullptr;
   constexpr bool floats = kType == ScalarType::f32;  // only float voxels can be NaN or Inf
+  // The TF entry by entry: brain composite 0.918/0.924/0.911, chest 1.036/0.950/0.922 (one
+  // thread, paired rounds, B/A, AMD EPYC), images byte-identical.
+  // (plain_loads comes with the y-pair copy, so with 8-bit voxels only.)
+  const bool tf_by_entry = kTfByEntry && kType == ScalarType::u8 && v.plain_loads && s.tf_rgba != nullptr;
   const auto all_lanes = hn::FirstN(df, size_t(lanes));
   const auto zero = hn::Zero(df), one = hn::Set(df, 1.0f);
   const auto tf_lo = hn::Set(df, s.tf_lo), tf_scale = hn::Set(df, s.tf_scale);
@@ -626,14 +699,22 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
       const auto e0 = hn::BitCast(df, first_entry), e1 = hn::BitCast(df, second_entry);
       return hn::Add(e0, hn::Mul(hn::Sub(e1, e0), f));
     };
-    VF c[4] = {zero, zero, zero, hn::IfThenElseZero(finite, tf(3))};
+    VF c[4];
+    if (tf_by_entry) {  // all four channels at once, by plain loads
+      VF entries[8];
+      TfEntriesPlainly(df, s.tf_rgba, cell, entries);
+      for (int ch = 0; ch < 4; ++ch) c[ch] = hn::Add(entries[ch], hn::Mul(hn::Sub(entries[4 + ch], entries[ch]), f));
+    } else {
+      c[3] = hn::IfThenElseZero(finite, tf(3));
+    }
     // Alpha first: where every sample is transparent, the colour is not read (0 is stored).
     auto visible = hn::And(in_run, hn::Gt(c[3], zero));
     if (hn::AllFalse(df, visible)) {
       continue;  // transparent: nothing to blend, the transmittance stays
     }
     last_visible = true;
-    for (int ch = 0; ch < 3; ++ch) c[ch] = tf(ch);
+    if (!tf_by_entry)
+      for (int ch = 0; ch < 3; ++ch) c[ch] = tf(ch);
 
     auto shaded = hn::And(visible, hn::Ge(value, threshold));
     if (s.shading && !hn::AllFalse(df, shaded)) {
@@ -924,6 +1005,7 @@ void WalkBricks(const float* HWY_RESTRICT keys, int key_shift, bool negate, Bric
 }
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
+int FloatLanes() { return int(hn::Lanes(hn::ScalableTag<float>())); }
 
 // out[2x] = row[x], out[2x + 1] = next[x] for x < n: one row of the y-pair copy, a vector of
 // each row at a time.
@@ -950,6 +1032,7 @@ HWY_EXPORT(CompositeRun);
 HWY_EXPORT(ReduceRun);
 HWY_EXPORT(FirstAtOrAbove);
 HWY_EXPORT(TargetName);
+HWY_EXPORT(FloatLanes);
 HWY_EXPORT(InterleaveRows);
 HWY_EXPORT(MakePrimaryRays);
 HWY_EXPORT(ShadeHits);
@@ -1001,6 +1084,7 @@ std::vector<float> channelMajor(const float* rgba, int entries) {
 SimdVolume makeSimdVolume(const Volume& volume, const YPairCopy* y_pairs) {
   SimdVolume v;
   if (y_pairs && !y_pairs->empty() && volume.type == ScalarType::u8) v.y_pairs = y_pairs->data();
+  v.plain_loads = v.y_pairs != nullptr && simdPrefersPlainLoads();
   v.data = reinterpret_cast<const std::uint8_t*>(volume.data.data());
   v.bytes = volume.data.size();
   v.type = volume.type;
@@ -1066,6 +1150,15 @@ void primaryRays(const RenderParams& params, int x0, int y, int count, PrimaryRa
 }
 
 const char* simdTargetName() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }
+
+bool simdPrefersPlainLoads() {
+#if defined(__x86_64__) || defined(__i386__)
+  // Measured on an AMD EPYC (Zen 4): docs/RENDERING.md. Intel's AVX-512 gathers are not.
+  return HWY_DYNAMIC_DISPATCH(FloatLanes)() == 16 && __builtin_cpu_is("amd");
+#else
+  return false;
+#endif
+}
 
 void forEachSimdTarget(const std::function<void(const char* target)>& body) {
   for (std::int64_t target : hwy::SupportedAndGeneratedTargets()) {

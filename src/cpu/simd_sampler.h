@@ -24,6 +24,12 @@ struct SimdVolume {
   // 8-bit voxels only, optional: the volume again with each voxel beside its +y neighbour
   // (yPairs), so that one 32-bit gather reads a cell's whole face in x and y.
   const std::uint8_t* y_pairs = nullptr;
+  // With the y-pair copy: MIP, MinIP, average and composite read its words (the value's and
+  // the gradient's rows) lane by lane, by plain loads, instead of by 16-lane gathers, and
+  // composite reads the TF entry by entry (SimdComposite::tf_rgba). The same numbers; faster
+  // where gathers are slow (AMD Zen 4: docs/RENDERING.md). makeSimdVolume sets it from
+  // simdPrefersPlainLoads().
+  bool plain_loads = false;
 };
 
 // The y-pair copy of an 8-bit volume with at least two voxels along x: two bytes a voxel,
@@ -97,6 +103,10 @@ struct SimdComposite {
   // The table channel by channel (channelMajor): tf_size reds, then greens, blues, alphas
   // (straight RGB), so that a lookup's two entries lie side by side and come in one 64-bit read.
   const float* tf_channels = nullptr;
+  // Optional: the same table entry by entry (RGBA, tf_size entries), which the composite
+  // kernel reads with plain loads of two entries a lane where the volume's plain_loads is set
+  // (AVX-512 only); null: the channels are gathered.
+  const float* tf_rgba = nullptr;
   int tf_size = 0;
   float tf_lo = 0.0f, tf_scale = 1.0f;
   // The table cells [first, last] whose ends are not both transparent (the TF's alpha is
@@ -200,6 +210,10 @@ void shadeHits(const SimdComposite& terms, const RayBatch& world_rays, const flo
 
 // The instruction set the dispatcher picked, for --stats and the benchmark.
 const char* simdTargetName();
+// Whether the kernels should read by plain loads rather than gathers (SimdVolume::plain_loads):
+// an AMD processor with the 16-lane (AVX-512) kernels, whose gathers are microcoded and slower
+// than as many loads.
+bool simdPrefersPlainLoads();
 
 // For tests: runs `body` once with the dispatcher forced to each instruction set this
 // processor supports (e.g. AVX-512, AVX2, SSE4), then restores the normal choice.
