@@ -4,8 +4,8 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 
 #include <algorithm>
-#include <limits>
 #include <cstring>
+#include <limits>
 #include <optional>
 #include <type_traits>
 
@@ -128,8 +128,8 @@ struct Lattice {
   VF max_x, max_y, max_z;
   VI lo_x, lo_y, lo_z, bytes, ox, oy, oz, last_word;  // ox, oy, oz: byte offsets of the upper neighbours
 
-  // `plain_loads`: whether this kernel may read the y-pair copy by plain loads where the volume
-  // asks for it (the isosurface kernels keep the gathers: see their callers).
+  // `may_load_plainly`: whether this kernel may read the y-pair copy by plain loads where the
+  // volume asks for it (the isosurface kernels keep the gathers: see their callers).
   explicit Lattice(const SimdVolume& volume, bool may_load_plainly = true)
       : v(volume),
         base(reinterpret_cast<const int32_t*>(volume.data)),
