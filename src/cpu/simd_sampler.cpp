@@ -70,7 +70,7 @@ inline constexpr bool kTfByEntry = true;
 HWY_DIAGNOSTICS(push)
 HWY_DIAGNOSTICS_OFF(disable : 4701, ignored "-Wmaybe-uninitialized")
 template <class DF>
-HWY_INLINE void TfEntriesPlainly(DF df, const float* rgba, hn::Vec<hn::RebindToSigned<DF>> cell, hn::Vec<DF> entries[8]) {
+HWY_INLINE void TfEntriesPlainly(DF, const float* rgba, hn::Vec<hn::RebindToSigned<DF>> cell, hn::Vec<DF> entries[8]) {
   static_assert(hn::MaxLanes(DF()) == 16, "an AVX-512 vector of floats");
   const hn::RebindToSigned<DF> di;
   alignas(64) int32_t at[16];
@@ -95,7 +95,6 @@ HWY_INLINE void TfEntriesPlainly(DF df, const float* rgba, hn::Vec<hn::RebindToS
     entries[c] = hn::Vec<DF>{_mm512_permutex2var_ps(quads[c], first, quads[c + 4])};
     entries[4 + c] = hn::Vec<DF>{_mm512_permutex2var_ps(quads[c], second, quads[c + 4])};
   }
-  (void)df;
 }
 HWY_DIAGNOSTICS(pop)
 #else
@@ -625,10 +624,11 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
   bool last_visible = false;
   const bool masked = s.cell_mask != nullptr;
   constexpr bool floats = kType == ScalarType::f32;  // only float voxels can be NaN or Inf
-  // The TF entry by entry: brain composite 0.918/0.924/0.911, chest 1.036/0.950/0.922 (one
-  // thread, paired rounds, B/A, AMD EPYC), images byte-identical.
-  // (plain_loads comes with the y-pair copy, so with 8-bit voxels only.)
-  const bool tf_by_entry = kTfByEntry && kType == ScalarType::u8 && v.plain_loads && s.tf_rgba != nullptr;
+  // The TF entry by entry where the caller gives it (the renderer does where the volume's
+  // plain_loads is set, which comes with the y-pair copy, so for 8-bit voxels): brain composite
+  // 0.918/0.924/0.911, chest 1.036/0.950/0.922 (one thread, paired rounds, B/A, AMD EPYC),
+  // images byte-identical.
+  const bool tf_by_entry = kTfByEntry && kType == ScalarType::u8 && s.tf_rgba != nullptr;
   const auto all_lanes = hn::FirstN(df, size_t(lanes));
   const auto zero = hn::Zero(df), one = hn::Set(df, 1.0f);
   const auto tf_lo = hn::Set(df, s.tf_lo), tf_scale = hn::Set(df, s.tf_scale);

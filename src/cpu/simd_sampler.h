@@ -104,8 +104,8 @@ struct SimdComposite {
   // (straight RGB), so that a lookup's two entries lie side by side and come in one 64-bit read.
   const float* tf_channels = nullptr;
   // Optional: the same table entry by entry (RGBA, tf_size entries), which the composite
-  // kernel reads with plain loads of two entries a lane where the volume's plain_loads is set
-  // (AVX-512 only); null: the channels are gathered.
+  // kernel reads with plain loads of two entries a lane (8-bit voxels, AVX-512 only); null: the
+  // channels are gathered. The renderer gives it where the volume's plain_loads is set.
   const float* tf_rgba = nullptr;
   int tf_size = 0;
   float tf_lo = 0.0f, tf_scale = 1.0f;
