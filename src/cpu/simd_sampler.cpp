@@ -124,6 +124,7 @@ struct Lattice {
   const int32_t* y_pair_base;  // 8-bit voxels: the y-pair copy (SimdVolume::y_pairs), or null
   bool y_pairs;
   bool plain_loads;  // the copy's words by plain loads (SimdVolume::plain_loads)
+  hn::Vec<DU> byte_of_word[4];  // TableLookupBytesOr0 indices: byte k of each 32-bit lane, at the bottom
   VF max_x, max_y, max_z;
   VI lo_x, lo_y, lo_z, bytes, ox, oy, oz, last_word;  // ox, oy, oz: byte offsets of the upper neighbours
 
@@ -141,7 +142,11 @@ struct Lattice {
         lo_x(hn::Set(di, volume.lower_max[0])), lo_y(hn::Set(di, volume.lower_max[1])), lo_z(hn::Set(di, volume.lower_max[2])),
         bytes(hn::Set(di, size)),
         ox(hn::Set(di, volume.dx * size)), oy(hn::Set(di, volume.dy * size)), oz(hn::Set(di, volume.dz * size)),
-        last_word(hn::Set(di, int32_t(volume.bytes) - 4)) {}
+        last_word(hn::Set(di, int32_t(volume.bytes) - 4)) {
+    // The byte shuffle indexes bytes within each 128-bit block: lane q of a block starts at 4q.
+    const auto lane_start = hn::ShiftLeft<2>(hn::And(hn::Iota(du, 0), hn::Set(du, 3u)));
+    for (uint32_t k = 0; k < 4; ++k) byte_of_word[k] = hn::Or(hn::Add(lane_start, hn::Set(du, k)), hn::Set(du, 0x80808000u));
+  }
 
   // Byte offset of voxel (ix, iy, iz): two multiplies side by side, the voxel size a shift.
   // oy and oz are the row and plane strides in bytes, or 0 on a one-voxel axis, where the
@@ -199,15 +204,30 @@ struct Lattice {
     if (plain_loads) return hn::BitCast(du, LoadWordsPlainly(di, y_pair_base, bytes));
     return hn::BitCast(du, hn::GatherOffset(di, y_pair_base, bytes));
   }
-  // The pair words at voxel offsets `offset` and `offset` + 2 (adjacent in the copy), together.
+  // The pair words at voxel offsets `offset` and `offset` + 2 (adjacent in the copy), together:
+  // one 8-byte read a lane, by plain loads where the volume asks for them.
   void PairWordsTwoApart(VI offset, hn::Vec<DU>& first, hn::Vec<DU>& second) const {
     VI a, b;
+#if HWY_TARGET != HWY_SCALAR
+    if (plain_loads) {
+      constexpr size_t kMax = hn::MaxLanes(DI());
+      alignas(64) int32_t at[kMax];
+      alignas(64) std::uint64_t pairs[kMax];
+      hn::Store(hn::ShiftLeft<1>(offset), di, at);
+      const auto* bytes = reinterpret_cast<const std::uint8_t*>(y_pair_base);
+      for (size_t lane = 0; lane < hn::Lanes(di); ++lane) std::memcpy(&pairs[lane], bytes + at[lane], 8);
+      const hn::Repartition<std::uint64_t, DU> d64;
+      const auto lower = hn::BitCast(du, hn::Load(d64, pairs)), upper = hn::BitCast(du, hn::Load(d64, pairs + hn::Lanes(d64)));
+      first = hn::ConcatEven(du, upper, lower), second = hn::ConcatOdd(du, upper, lower);
+      return;
+    }
+#endif
     GatherWordPairs(di, y_pair_base, hn::ShiftLeft<1>(offset), a, b);
     first = hn::BitCast(du, a), second = hn::BitCast(du, b);
   }
-  VF PairByte(hn::Vec<DU> word, int byte) const {
-    return ToFloat(hn::And(hn::ShiftRightSame(word, 8 * byte), hn::Set(du, 0xFFu)));
-  }
+  // Byte `byte` of each word by one byte shuffle (the other three bytes zero) rather than a
+  // shift and a mask.
+  VF PairByte(hn::Vec<DU> word, int byte) const { return ToFloat(hn::TableLookupBytesOr0(word, byte_of_word[byte])); }
   // The x pair (x, x + 1) of row y (y_row 0) or y + 1 (y_row 1) from a pair word, lerped at fx.
   VF PairRow(hn::Vec<DU> word, int y_row, VF fx) const { return Lerp(PairByte(word, y_row), PairByte(word, 2 + y_row), fx); }
 
@@ -284,11 +304,15 @@ struct Lattice {
   // shift-invariant, so this is the trilinear interpolation of the voxels' own central
   // differences: 12 rows of voxels instead of 6 x 8 single voxels. In two parts: the cell's
   // own four rows (x-1 .. x+2), which also give the trilinear value, then the eight rows
-  // beside them in y and z.
+  // beside them in y and z. With the y-pair copy the first part also reads the four beside
+  // them in y (the same 8-byte reads hold them), so the second reads only the two words of
+  // planes z - 1 and z + 2: six reads a lane in all instead of eight.
   struct CellRows {
     VI b;                      // byte offset of voxel (i, j, k)
     VF fx, fy, fz;             // the position within the cell
     VF r[2][2], gx[2][2];      // [y][z]: values along x at fx, and the x differences
+    // With the y-pair copy, rows y - 1 and y + 2 of both planes (at fx), read with the cell's rows.
+    VF y_before[2], y_after[2];
   };
   CellRows FetchCellRows(VF px, VF py, VF pz) const {
     const auto one = hn::Set(df, 1.0f);
@@ -309,13 +333,19 @@ struct Lattice {
     VF a[4];
     for (int z = 0; z < 2; ++z) {
       auto plane = z ? hn::Add(cell.b, z1) : cell.b;
-      if (y_pairs) {  // x-1 .. x+2 of both rows in two words (at x-1 and x+1)
-        hn::Vec<DU> left, right;
-        PairWordsTwoApart(hn::Sub(plane, bytes), left, right);
-        for (int y = 0; y < 2; ++y) {
-          a[0] = PairByte(left, y), a[1] = PairByte(left, 2 + y), a[2] = PairByte(right, y), a[3] = PairByte(right, 2 + y);
-          keepRow(y, z, a);
-        }
+      if (y_pairs) {
+        // x-1 .. x+2 of rows y - 1 and y (two words from (x-1, y-1)), and of rows y + 1 and y + 2
+        // (two words from (x-1, y+1)): the cell's two rows and the ones beside them in y.
+        hn::Vec<DU> below_left, below_right, above_left, above_right;
+        const auto corner = hn::Sub(plane, bytes);
+        PairWordsTwoApart(hn::Sub(corner, y1), below_left, below_right);
+        PairWordsTwoApart(hn::Add(corner, y1), above_left, above_right);
+        a[0] = PairByte(below_left, 1), a[1] = PairByte(below_left, 3), a[2] = PairByte(below_right, 1), a[3] = PairByte(below_right, 3);
+        keepRow(0, z, a);
+        a[0] = PairByte(above_left, 0), a[1] = PairByte(above_left, 2), a[2] = PairByte(above_right, 0), a[3] = PairByte(above_right, 2);
+        keepRow(1, z, a);
+        cell.y_before[z] = Lerp(PairByte(below_left, 2), PairByte(below_right, 0), cell.fx);
+        cell.y_after[z] = Lerp(PairByte(above_left, 3), PairByte(above_right, 1), cell.fx);
       } else {
         for (int y = 0; y < 2; ++y) {
           FetchRow4(hn::Sub(y ? hn::Add(plane, y1) : plane, bytes), a);
@@ -339,12 +369,8 @@ struct Lattice {
     };
     const auto y2 = hn::Add(y1, y1), z2 = hn::Add(z1, z1);
     VF y_before[2], y_after[2], z_before[2], z_after[2];
-    if (y_pairs) {  // rows y - 1 and y + 2 a word each; both rows of planes z - 1 and z + 2 in one
-      for (int z = 0; z < 2; ++z) {
-        auto plane = z ? hn::Add(c.b, z1) : c.b;
-        y_before[z] = PairRow(PairWord(hn::Sub(plane, y1)), 0, c.fx);
-        y_after[z] = PairRow(PairWord(hn::Add(plane, y2)), 0, c.fx);
-      }
+    if (y_pairs) {  // rows y - 1 and y + 2 came with the cell's rows; both rows of planes z - 1 and z + 2 in one word
+      for (int z = 0; z < 2; ++z) y_before[z] = c.y_before[z], y_after[z] = c.y_after[z];
       const auto below = PairWord(hn::Sub(c.b, z1)), above = PairWord(hn::Add(c.b, z2));
       for (int y = 0; y < 2; ++y) z_before[y] = PairRow(below, y, c.fx), z_after[y] = PairRow(above, y, c.fx);
     } else {
@@ -646,6 +672,13 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
   BlinnPhong<decltype(df)>::Headlight(wd, headlight_l, headlight_hv);
   const auto headlight_inv_h = BlinnPhong<decltype(df)>::InverseLength(df, headlight_hv);
   float T = *transmittance;
+  // The weighted colours, summed across the lanes once per call rather than once a vector.
+  VF rgb_sum[3] = {zero, zero, zero};
+  auto finish = [&](int used) HWY_ATTR {
+    for (int ch = 0; ch < 3; ++ch) color[ch] += hn::GetLane(hn::SumOfLanes(df, rgb_sum[ch]));
+    *transmittance = T;
+    return used;
+  };
   constexpr int kMaxLanes = HWY_MAX_BYTES / sizeof(float);
   int shift_count = 0;  // log2(lanes) steps of 1, 2, 4, ...
   std::optional<ShiftUpFillOne<decltype(df)>> shifts[8];
@@ -749,17 +782,13 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
     const bool stopped = !hn::AllFalse(df, stops);
     const int used = stopped ? int(hn::FindFirstTrue(df, stops)) + 1 : std::min(lanes, count - i);
     auto weight = hn::IfThenElseZero(hn::FirstN(df, size_t(used)), hn::Mul(entering, c[3]));
-    for (int ch = 0; ch < 3; ++ch) color[ch] += hn::GetLane(hn::SumOfLanes(df, hn::Mul(weight, c[ch])));
+    for (int ch = 0; ch < 3; ++ch) rgb_sum[ch] = hn::MulAdd(weight, c[ch], rgb_sum[ch]);
     alignas(64) float lanes_after[kMaxLanes];
     hn::Store(after, df, lanes_after);
     T = lanes_after[used - 1];
-    if (stopped) {
-      *transmittance = T;
-      return i + used;
-    }
+    if (stopped) return finish(i + used);
   }
-  *transmittance = T;
-  return count;
+  return finish(count);
 }
 
 void MakePrimaryRays(const RenderParams& p, int x0, int y, int count, PrimaryRays& rays) {
@@ -1153,7 +1182,7 @@ const char* simdTargetName() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }
 
 bool simdPrefersPlainLoads() {
 #if defined(__x86_64__) || defined(__i386__)
-  // Measured on an AMD EPYC (Zen 4): docs/RENDERING.md. Intel's AVX-512 gathers are not.
+  // Measured on an AMD EPYC (Zen 5): docs/RENDERING.md. Intel's AVX-512 gathers are not.
   return HWY_DYNAMIC_DISPATCH(FloatLanes)() == 16 && __builtin_cpu_is("amd");
 #else
   return false;

@@ -27,7 +27,7 @@ struct SimdVolume {
   // With the y-pair copy: MIP, MinIP, average and composite read its words (the value's and
   // the gradient's rows) lane by lane, by plain loads, instead of by 16-lane gathers, and
   // composite reads the TF entry by entry (SimdComposite::tf_rgba). The same numbers; faster
-  // where gathers are slow (AMD Zen 4: docs/RENDERING.md). makeSimdVolume sets it from
+  // where gathers are slow (AMD EPYC, Zen 5: docs/RENDERING.md). makeSimdVolume sets it from
   // simdPrefersPlainLoads().
   bool plain_loads = false;
 };
