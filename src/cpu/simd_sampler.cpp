@@ -25,37 +25,51 @@ namespace voxray {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
-// The 32-bit words at byte offsets `offset` and `offset` + 4 from `base`, per lane: one 64-bit
-// gather for each half of the lanes. A gather's cost goes by the lanes it loads (on the AMD
-// EPYC of docs/RENDERING.md a 16-lane 32-bit gather from L1 takes 8.5 ns, an 8-lane 64-bit
-// one 5.4 ns), so two adjacent words cost two thirds of what two 32-bit gathers do.
+// The words at byte offsets `offset` from `base`, sizeof(Word) bytes a lane, by one plain load
+// a lane into `words`. On the AMD EPYC of docs/RENDERING.md a 16-lane gather is microcoded and
+// takes longer than 16 loads, 16 stores and a vector load.
+template <class Word, class DI>
+HWY_INLINE void LoadLanesPlainly(DI di, const int32_t* base, hn::Vec<DI> offset, Word* HWY_RESTRICT words) {
+  alignas(64) int32_t at[hn::MaxLanes(DI())];
+  hn::Store(offset, di, at);
+  const auto* bytes = reinterpret_cast<const std::uint8_t*>(base);
+  for (size_t lane = 0; lane < hn::Lanes(di); ++lane) std::memcpy(&words[lane], bytes + at[lane], sizeof(Word));
+}
+// The 32-bit words at byte offsets `offset` from `base`, as GatherOffset reads them, by plain loads.
 template <class DI>
-HWY_INLINE void GatherWordPairs(DI di, const int32_t* base, hn::Vec<DI> offset, hn::Vec<DI>& first, hn::Vec<DI>& second) {
+HWY_INLINE hn::Vec<DI> LoadWordsPlainly(DI di, const int32_t* base, hn::Vec<DI> offset) {
+  alignas(64) int32_t words[hn::MaxLanes(DI())];
+  LoadLanesPlainly(di, base, offset, words);
+  return hn::Load(di, words);
+}
+
+// The 32-bit words at byte offsets `offset` and `offset` + 4 from `base`, per lane, by 64-bit
+// gathers (one for each half of the lanes) or by plain 8-byte loads. A gather's cost goes by the
+// lanes it loads (on the AMD EPYC of docs/RENDERING.md a 16-lane 32-bit gather from L1 takes
+// 8.5 ns, an 8-lane 64-bit one 5.4 ns), so two adjacent words cost two thirds of what two
+// 32-bit gathers do.
+template <class DI>
+HWY_INLINE void WordPairs(DI di, const int32_t* base, hn::Vec<DI> offset, bool plainly, hn::Vec<DI>& first, hn::Vec<DI>& second) {
 #if HWY_TARGET == HWY_SCALAR
-  first = hn::GatherOffset(di, base, offset);
-  second = hn::GatherOffset(di, base, hn::Add(offset, hn::Set(di, 4)));
+  const auto next = hn::Add(offset, hn::Set(di, 4));
+  first = plainly ? LoadWordsPlainly(di, base, offset) : hn::GatherOffset(di, base, offset);
+  second = plainly ? LoadWordsPlainly(di, base, next) : hn::GatherOffset(di, base, next);
 #else
-  const hn::Half<DI> dh;
   const hn::Repartition<int64_t, DI> d64;
-  const auto* words = reinterpret_cast<const int64_t*>(base);
-  const auto lower = hn::BitCast(di, hn::GatherOffset(d64, words, hn::PromoteTo(d64, hn::LowerHalf(dh, offset))));
-  const auto upper = hn::BitCast(di, hn::GatherOffset(d64, words, hn::PromoteTo(d64, hn::UpperHalf(dh, offset))));
+  hn::Vec<DI> lower, upper;  // the 64-bit pairs of the lower and the upper half of the lanes
+  if (plainly) {
+    alignas(64) int64_t pairs[hn::MaxLanes(DI())];
+    LoadLanesPlainly(di, base, offset, pairs);
+    lower = hn::BitCast(di, hn::Load(d64, pairs)), upper = hn::BitCast(di, hn::Load(d64, pairs + hn::Lanes(d64)));
+  } else {
+    const hn::Half<DI> dh;
+    const auto* words = reinterpret_cast<const int64_t*>(base);
+    lower = hn::BitCast(di, hn::GatherOffset(d64, words, hn::PromoteTo(d64, hn::LowerHalf(dh, offset))));
+    upper = hn::BitCast(di, hn::GatherOffset(d64, words, hn::PromoteTo(d64, hn::UpperHalf(dh, offset))));
+  }
   first = hn::ConcatEven(di, upper, lower);  // the low word of each 64-bit lane, in lane order
   second = hn::ConcatOdd(di, upper, lower);
 #endif
-}
-
-// The 32-bit words at byte offsets `offset` from `base`, as GatherOffset reads them, by one
-// plain load a lane through memory. On the AMD EPYC of docs/RENDERING.md a 16-lane gather is
-// microcoded and takes longer than 16 loads, 16 stores and a vector load.
-template <class DI>
-HWY_INLINE hn::Vec<DI> LoadWordsPlainly(DI di, const int32_t* base, hn::Vec<DI> offset) {
-  constexpr size_t kMax = hn::MaxLanes(DI());
-  alignas(64) int32_t at[kMax], words[kMax];
-  hn::Store(offset, di, at);
-  const auto* bytes = reinterpret_cast<const std::uint8_t*>(base);
-  for (size_t lane = 0; lane < hn::Lanes(di); ++lane) std::memcpy(&words[lane], bytes + at[lane], 4);
-  return hn::Load(di, words);
 }
 
 // The TF's entries `cell` and `cell` + 1 of all four channels per lane, from the table entry by
@@ -124,7 +138,6 @@ struct Lattice {
   const int32_t* y_pair_base;  // 8-bit voxels: the y-pair copy (SimdVolume::y_pairs), or null
   bool y_pairs;
   bool plain_loads;  // the copy's words by plain loads (SimdVolume::plain_loads)
-  hn::Vec<DU> byte_of_word[4];  // TableLookupBytesOr0 indices: byte k of each 32-bit lane, at the bottom
   VF max_x, max_y, max_z;
   VI lo_x, lo_y, lo_z, bytes, ox, oy, oz, last_word;  // ox, oy, oz: byte offsets of the upper neighbours
 
@@ -142,11 +155,7 @@ struct Lattice {
         lo_x(hn::Set(di, volume.lower_max[0])), lo_y(hn::Set(di, volume.lower_max[1])), lo_z(hn::Set(di, volume.lower_max[2])),
         bytes(hn::Set(di, size)),
         ox(hn::Set(di, volume.dx * size)), oy(hn::Set(di, volume.dy * size)), oz(hn::Set(di, volume.dz * size)),
-        last_word(hn::Set(di, int32_t(volume.bytes) - 4)) {
-    // The byte shuffle indexes bytes within each 128-bit block: lane q of a block starts at 4q.
-    const auto lane_start = hn::ShiftLeft<2>(hn::And(hn::Iota(du, 0), hn::Set(du, 3u)));
-    for (uint32_t k = 0; k < 4; ++k) byte_of_word[k] = hn::Or(hn::Add(lane_start, hn::Set(du, k)), hn::Set(du, 0x80808000u));
-  }
+        last_word(hn::Set(di, int32_t(volume.bytes) - 4)) {}
 
   // Byte offset of voxel (ix, iy, iz): two multiplies side by side, the voxel size a shift.
   // oy and oz are the row and plane strides in bytes, or 0 on a one-voxel axis, where the
@@ -208,26 +217,18 @@ struct Lattice {
   // one 8-byte read a lane, by plain loads where the volume asks for them.
   void PairWordsTwoApart(VI offset, hn::Vec<DU>& first, hn::Vec<DU>& second) const {
     VI a, b;
-#if HWY_TARGET != HWY_SCALAR
-    if (plain_loads) {
-      constexpr size_t kMax = hn::MaxLanes(DI());
-      alignas(64) int32_t at[kMax];
-      alignas(64) std::uint64_t pairs[kMax];
-      hn::Store(hn::ShiftLeft<1>(offset), di, at);
-      const auto* bytes = reinterpret_cast<const std::uint8_t*>(y_pair_base);
-      for (size_t lane = 0; lane < hn::Lanes(di); ++lane) std::memcpy(&pairs[lane], bytes + at[lane], 8);
-      const hn::Repartition<std::uint64_t, DU> d64;
-      const auto lower = hn::BitCast(du, hn::Load(d64, pairs)), upper = hn::BitCast(du, hn::Load(d64, pairs + hn::Lanes(d64)));
-      first = hn::ConcatEven(du, upper, lower), second = hn::ConcatOdd(du, upper, lower);
-      return;
-    }
-#endif
-    GatherWordPairs(di, y_pair_base, hn::ShiftLeft<1>(offset), a, b);
+    WordPairs(di, y_pair_base, hn::ShiftLeft<1>(offset), plain_loads, a, b);
     first = hn::BitCast(du, a), second = hn::BitCast(du, b);
   }
   // Byte `byte` of each word by one byte shuffle (the other three bytes zero) rather than a
-  // shift and a mask.
-  VF PairByte(hn::Vec<DU> word, int byte) const { return ToFloat(hn::TableLookupBytesOr0(word, byte_of_word[byte])); }
+  // shift and a mask. The shuffle indexes bytes within each 128-bit block, where 32-bit lane q
+  // starts at byte 4q; an index with its top bit set gives 0.
+  VF PairByte(hn::Vec<DU> word, int byte) const {
+    alignas(16) static constexpr uint32_t kByteOfWord[4][4] = {
+        {0x80808000u, 0x80808004u, 0x80808008u, 0x8080800Cu}, {0x80808001u, 0x80808005u, 0x80808009u, 0x8080800Du},
+        {0x80808002u, 0x80808006u, 0x8080800Au, 0x8080800Eu}, {0x80808003u, 0x80808007u, 0x8080800Bu, 0x8080800Fu}};
+    return ToFloat(hn::TableLookupBytesOr0(word, hn::LoadDup128(du, kByteOfWord[byte])));
+  }
   // The x pair (x, x + 1) of row y (y_row 0) or y + 1 (y_row 1) from a pair word, lerped at fx.
   VF PairRow(hn::Vec<DU> word, int y_row, VF fx) const { return Lerp(PairByte(word, y_row), PairByte(word, 2 + y_row), fx); }
 
@@ -727,8 +728,7 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
     const auto entry_bytes = hn::ShiftLeft<2>(cell);  // entries `cell` and `cell` + 1 of a channel
     auto tf = [&](int ch) {
       hn::Vec<decltype(di)> first_entry, second_entry;
-      GatherWordPairs(di, reinterpret_cast<const int32_t*>(s.tf_channels + ch * s.tf_size), entry_bytes, first_entry,
-                      second_entry);
+      WordPairs(di, reinterpret_cast<const int32_t*>(s.tf_channels + ch * s.tf_size), entry_bytes, false, first_entry, second_entry);
       const auto e0 = hn::BitCast(df, first_entry), e1 = hn::BitCast(df, second_entry);
       return hn::Add(e0, hn::Mul(hn::Sub(e1, e0), f));
     };
