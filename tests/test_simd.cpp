@@ -275,6 +275,22 @@ int litPixels(const Image& image) {
 
 // The y-pair copy of an 8-bit volume must give every kernel exactly the numbers the volume
 // gives: the same voxels, lerped in the same order.
+// Composite terms for the kernel tests: `channels` (channelMajor of a 256-entry table), shading
+// from `threshold` up with h = 1, a white headlight, the gradient in index space.
+SimdComposite shadedTerms(const std::vector<float>& channels, float threshold) {
+  SimdComposite terms;
+  terms.tf_channels = channels.data();
+  terms.tf_size = 256;
+  terms.tf_visible_first_cell = 0, terms.tf_visible_last_cell = 254;
+  terms.shading = true;
+  terms.threshold = threshold;
+  terms.gradient_h = 1.0f;
+  for (int c = 0; c < 3; ++c) terms.gradient_to_world[4 * c] = 1.0f;
+  terms.light_color[0] = terms.light_color[1] = terms.light_color[2] = 1.0f;
+  terms.ambient = 0.2f, terms.diffuse = 0.7f, terms.specular = 0.3f, terms.shininess = 20.0f;
+  return terms;
+}
+
 void yPairsMatchTheVolume(std::array<std::int64_t, 3> dims) {
   std::mt19937 rng(5);
   Volume v = randomVolume<std::uint8_t>(dims, rng);
@@ -299,17 +315,8 @@ void yPairsMatchTheVolume(std::array<std::int64_t, 3> dims) {
     const float x = float(e) / 255.0f;
     table[4 * e + 0] = x, table[4 * e + 1] = 1.0f - x, table[4 * e + 2] = 0.5f, table[4 * e + 3] = 0.02f + 0.1f * x;
   }
-  SimdComposite terms;
   const std::vector<float> channels = channelMajor(table.data(), 256);
-  terms.tf_channels = channels.data();
-  terms.tf_size = 256;
-  terms.tf_visible_first_cell = 0, terms.tf_visible_last_cell = 254;
-  terms.shading = true;
-  terms.threshold = 80.0f;
-  terms.gradient_h = 1.0f;
-  for (int c = 0; c < 3; ++c) terms.gradient_to_world[4 * c] = 1.0f;
-  terms.light_color[0] = terms.light_color[1] = terms.light_color[2] = 1.0f;
-  terms.ambient = 0.2f, terms.diffuse = 0.7f, terms.specular = 0.3f, terms.shininess = 20.0f;
+  SimdComposite terms = shadedTerms(channels, 80.0f);
   std::uniform_real_distribution<float> pos(-1.0f, float(std::max({dims[0], dims[1], dims[2]})) + 1.0f);
   std::uniform_real_distribution<float> dir(-1.0f, 1.0f);
   const float inf = std::numeric_limits<float>::infinity();
@@ -457,6 +464,68 @@ TEST(Simd, PrimaryRaysAreTheCamerasRaysThroughThePixelCentres) {
   }
 }
 
+// Several runs of a ray's samples in one call (compositeRanges, as the renderer gathers a ray's
+// occupied stretches) against one compositeRun call per run: the same samples used, the same
+// transmittance, the same colour to rounding (summed once instead of once a run). Runs with gaps
+// between them: a kernel that ran on through a gap, left a run out or went on past an opaque
+// point would give another transmittance.
+void rangesCompositeAsOneCallEach(const SimdVolume& sv, const SimdComposite& terms, std::array<std::int64_t, 3> dims) {
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<float> pos(-1.0f, float(std::max({dims[0], dims[1], dims[2]})) + 1.0f);
+  std::uniform_real_distribution<float> dir(-1.0f, 1.0f);
+  std::uniform_int_distribution<int> length(0, 40), gap(1, 9), range_count(1, 5);
+  int stopped_in_a_later_range = 0, ran_through = 0;
+  for (int ray = 0; ray < 300; ++ray) {
+    const float o[3] = {pos(rng), pos(rng), pos(rng)}, d[3] = {dir(rng), dir(rng), dir(rng)};
+    const float t0 = 0.1f, j = 0.37f, step = 0.3f;
+    const float stop = ray % 2 ? 0.3f : 0.0f;  // half the rays can stop early
+    SimdComposite ray_terms = terms;
+    for (int c = 0; c < 3; ++c) ray_terms.world_direction[c] = d[c];
+    std::vector<SampleRange> ranges(std::size_t(range_count(rng)));
+    int begin = ray % 5;
+    for (SampleRange& r : ranges) r.begin = begin, r.end = begin + length(rng), begin = r.end + gap(rng);
+    float one_by_one[3] = {0, 0, 0}, t_one = 1.0f;
+    int used_one = 0, stopped_in = -1;
+    for (std::size_t r = 0; r < ranges.size(); ++r) {
+      const int count = ranges[r].end - ranges[r].begin;
+      const int used = compositeRun(sv, ray_terms, o, d, t0, j, step, ranges[r].begin, count, stop, one_by_one, &t_one);
+      used_one += used;
+      if (used < count || t_one <= stop) {
+        stopped_in = int(r);
+        break;
+      }
+    }
+    float together[3] = {0, 0, 0}, t_together = 1.0f;
+    const int used_together =
+        compositeRanges(sv, ray_terms, o, d, t0, j, step, ranges.data(), int(ranges.size()), stop, together, &t_together);
+    ASSERT_EQ(used_together, used_one) << "ray " << ray;
+    ASSERT_EQ(t_together, t_one) << "ray " << ray;
+    for (int c = 0; c < 3; ++c) ASSERT_NEAR(together[c], one_by_one[c], 1e-5f) << "ray " << ray << " channel " << c;
+    stopped_in_a_later_range += stopped_in > 0;
+    ran_through += stopped_in < 0 && t_one < 1.0f;
+  }
+  EXPECT_GT(stopped_in_a_later_range, 5) << "rays must stop in a run after their first";
+  EXPECT_GT(ran_through, 5) << "rays must composite all their runs";
+}
+
+TEST(Simd, RangesCompositeInOneCallAsInOneCallEach) {
+  std::mt19937 rng(3);
+  const std::array<std::int64_t, 3> dims{30, 26, 22};
+  Volume v = randomVolume<std::uint8_t>(dims, rng);
+  const YPairCopy pairs = yPairs(v);
+  std::vector<float> table(4 * 256);
+  for (int e = 0; e < 256; ++e) {
+    const float x = float(e) / 255.0f;
+    table[4 * e + 0] = x, table[4 * e + 1] = 1.0f - x, table[4 * e + 2] = 0.5f, table[4 * e + 3] = x > 0.6f ? 0.2f * x : 0.0f;
+  }
+  const std::vector<float> channels = channelMajor(table.data(), 256);
+  const SimdComposite terms = shadedTerms(channels, 100.0f);
+  forEachSimdTarget([&](const char* target) {
+    SCOPED_TRACE(target);
+    for (const SimdVolume& sv : {makeSimdVolume(v), makeSimdVolume(v, &pairs)}) rangesCompositeAsOneCallEach(sv, terms, dims);
+  });
+}
+
 TEST(Simd, YPairCopyGivesTheSameNumbersAsTheVolume) {
   forEachSimdTarget([](const char* target) {
     SCOPED_TRACE(target);
@@ -573,18 +642,10 @@ void cellMaskChangesNoKernelResult(std::array<std::int64_t, 3> dims, double ampl
     const float x = float(e) / 255.0f;
     table[4 * e + 0] = x, table[4 * e + 1] = 1.0f - x, table[4 * e + 2] = 0.5f, table[4 * e + 3] = 0.05f + 0.3f * x;
   }
-  SimdComposite terms;
   const std::vector<float> channels = channelMajor(table.data(), 256);
-  terms.tf_channels = channels.data();
-  terms.tf_size = 256;
+  SimdComposite terms = shadedTerms(channels, level);
   terms.tf_lo = tf_lo, terms.tf_scale = tf_scale;
-  terms.tf_visible_first_cell = first_cell, terms.tf_visible_last_cell = 254;
-  terms.shading = true;
-  terms.threshold = level;
-  terms.gradient_h = 1.0f;
-  for (int c = 0; c < 3; ++c) terms.gradient_to_world[4 * c] = 1.0f;
-  terms.light_color[0] = terms.light_color[1] = terms.light_color[2] = 1.0f;
-  terms.ambient = 0.2f, terms.diffuse = 0.7f, terms.specular = 0.3f, terms.shininess = 20.0f;
+  terms.tf_visible_first_cell = first_cell;
   std::mt19937 rng(11);
   std::uniform_real_distribution<float> pos(-1.0f, float(std::max({dims[0], dims[1], dims[2]})) + 1.0f);
   std::uniform_real_distribution<float> dir(-1.0f, 1.0f);

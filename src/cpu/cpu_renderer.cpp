@@ -574,9 +574,11 @@ class Marcher {
   // Walks lanes [0, count) of `walk` to their ends, and calls take(i, t_begin, t_end, key) for
   // each stretch of consecutive passing bricks of lane i, front to back (key: the stretch's
   // largest; t_end +infinity for the stretch that ends the ray), until take returns false for
-  // that lane.
-  template <typename Take>
-  void forEachPassingStretch(const float* keys, int key_shift, bool negate, BrickWalk& walk, int count, Take&& take) const {
+  // that lane. After each call of walkBricks, calls taken(i) for each lane that was taking
+  // stretches, once its stretches from that call are taken; the lane stops where it returns false.
+  template <typename Take, typename Taken>
+  void forEachPassingStretch(const float* keys, int key_shift, bool negate, BrickWalk& walk, int count, Take&& take,
+                             Taken&& taken) const {
     const float infinity = std::numeric_limits<float>::infinity();
     // Per lane: a stretch of passing bricks from stretch_begin, its largest key so far.
     bool taking[kPrimaryRayBatch], open[kPrimaryRayBatch] = {};
@@ -609,10 +611,15 @@ class Marcher {
           if (taking[i] && open[i]) close(i, infinity);
           taking[i] = false;
         }
+        if (!taken(i)) taking[i] = false;
         if (!taking[i]) walk.walking[i] = 0;
         any = any || taking[i];
       }
     }
+  }
+  template <typename Take>
+  void forEachPassingStretch(const float* keys, int key_shift, bool negate, BrickWalk& walk, int count, Take&& take) const {
+    forEachPassingStretch(keys, key_shift, negate, walk, count, take, [](int) { return true; });
   }
   // The lattice samples of the stretch [t_begin, t_end) as forEachKeptRun takes them: from the
   // first at or past t_begin to the last below t_end (runEnd's test), in runs of at most
@@ -684,6 +691,11 @@ class Marcher {
     SimdComposite terms;
     float rgb[3] = {0.0f, 0.0f, 0.0f};
     float transmittance = 1.0f;
+    // Runs of samples gathered for one call of compositeRanges (addCompositeRow): a call has a
+    // set-up of ~100 cycles, and the chest composite's rays cross ~2.4 occupied stretches each.
+    static constexpr int kMaxRanges = 32;
+    SampleRange ranges[kMaxRanges];
+    int range_count = 0;
   };
   void startComposite(CompositeRay& c, const IndexRay& ray, float j) const {
     c.ray = &ray, c.j = j, c.n = sampleCount(ray, j);
@@ -699,6 +711,25 @@ class Marcher {
     end = k + used;
     return false;
   }
+  // Composites the runs gathered in c.ranges in one vectorised call, and adds the samples used to
+  // `samples`; false once the ray is opaque enough to stop.
+  bool compositeRanges(CompositeRay& c, std::uint64_t& samples) const {
+    if (c.range_count == 0) return true;
+    const float stop = 1.0f - p_.march.x;
+    int gathered = 0;
+    for (int r = 0; r < c.range_count; ++r) gathered += c.ranges[r].end - c.ranges[r].begin;
+    const int used = voxray::compositeRanges(simd_volume_, c.terms, glm::value_ptr(c.ray->origin), glm::value_ptr(c.ray->direction), c.ray->t0, c.j, step_, c.ranges, c.range_count, stop, c.rgb, &c.transmittance);
+    c.range_count = 0;
+    samples += std::uint64_t(used);
+    return used == gathered && c.transmittance > stop;
+  }
+  // Adds the run [k, end) to c.ranges, compositing them first where they are full; false once the
+  // ray is opaque enough to stop.
+  bool gatherRange(CompositeRay& c, int k, int end, std::uint64_t& samples) const {
+    if (c.range_count == CompositeRay::kMaxRanges && !compositeRanges(c, samples)) return false;
+    c.ranges[c.range_count++] = {k, end};
+    return true;
+  }
   glm::vec4 compositeColor(const CompositeRay& c) const { return glm::vec4(c.rgb[0], c.rgb[1], c.rgb[2], 1.0f - c.transmittance); }
 
   // Composite with skipping and the vectorised kernel, the rays [x0, x0 + count) of row y: their
@@ -712,10 +743,15 @@ class Marcher {
       startComposite(c[i], ray[i], j);
       if (c[i].n > 0) setWalkLane(walk, i, ray[i], firstSample(ray[i], j), 0.5f);
     });
-    forEachPassingStretch(occupied_keys_.data(), 0, false, walk, count, [&](int i, float t_begin, float t_end, float) {
-      return forEachRunOfStretch(ray[i], c[i].j, c[i].n, t_begin, t_end, kCompositeRun, samples,
-                                 [&](int k, int& end) { return compositeSamples(c[i], k, end); });
-    });
+    // A lane's runs from one step of the walk are composited in one call.
+    std::uint64_t gathered = 0;  // counted by compositeRanges instead, as the samples used
+    forEachPassingStretch(
+        occupied_keys_.data(), 0, false, walk, count,
+        [&](int i, float t_begin, float t_end, float) {
+          return forEachRunOfStretch(ray[i], c[i].j, c[i].n, t_begin, t_end, kCompositeRun, gathered,
+                                     [&](int k, int& end) { return gatherRange(c[i], k, end, samples); });
+        },
+        [&](int i) { return compositeRanges(c[i], samples); });
     for (int i = 0; i < count; ++i) sum.at(x0 + i, y) += withBackground(compositeColor(c[i]));
   }
 

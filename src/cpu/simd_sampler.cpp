@@ -634,8 +634,8 @@ struct BlinnPhong {
 
 template <ScalarType kType>
 int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* origin, const float* direction,
-                   float t0, float j, float step, int first, int count, float stop_transmittance,
-                   float* HWY_RESTRICT color, float* HWY_RESTRICT transmittance) {
+                   float t0, float j, float step, const SampleRange* HWY_RESTRICT ranges, int range_count,
+                   float stop_transmittance, float* HWY_RESTRICT color, float* HWY_RESTRICT transmittance) {
   const hn::ScalableTag<float> df;
   const hn::RebindToSigned<decltype(df)> di;
   using VF = hn::Vec<decltype(df)>;
@@ -685,7 +685,18 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
   std::optional<ShiftUpFillOne<decltype(df)>> shifts[8];
   for (int shift = 1; shift < lanes; shift *= 2) shifts[shift_count++].emplace(df, shift);
 
-  for (int i = 0; i < count; i += lanes) {
+  // One loop over the vectors of all the ranges (a loop per range measured 6 % slower: brain
+  // composite, the compiler spilled more).
+  int done = 0;  // samples of the ranges before this one
+  int range = -1, first = 0, count = 0;
+  for (int i = 0;; i += lanes) {
+    if (i >= count) {  // on to the next range
+      done += std::max(count, 0);
+      if (++range == range_count) break;
+      first = ranges[range].begin, count = ranges[range].end - first, i = -lanes;
+      last_visible = false;  // the vector before lies beyond a gap
+      continue;
+    }
     auto t = ray.T(df, first + i);
     auto px = ray.X(t), py = ray.Y(t), pz = ray.Z(t);
     // 8-bit voxels with shading on: where every lane of the run is inside the row stencil,
@@ -786,9 +797,9 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
     alignas(64) float lanes_after[kMaxLanes];
     hn::Store(after, df, lanes_after);
     T = lanes_after[used - 1];
-    if (stopped) return finish(i + used);
+    if (stopped) return finish(done + i + used);
   }
-  return finish(count);
+  return finish(done);
 }
 
 void MakePrimaryRays(const RenderParams& p, int x0, int y, int count, PrimaryRays& rays) {
@@ -952,12 +963,12 @@ int ReduceRun(const SimdVolume& v, const float* origin, const float* direction, 
   });
 }
 
-int CompositeRun(const SimdVolume& v, const SimdComposite& s, const float* origin, const float* direction,
-                 float t0, float j, float step, int first, int count, float stop_transmittance,
-                 float* HWY_RESTRICT color, float* HWY_RESTRICT transmittance) {
+int CompositeRanges(const SimdVolume& v, const SimdComposite& s, const float* origin, const float* direction,
+                    float t0, float j, float step, const SampleRange* HWY_RESTRICT ranges, int range_count,
+                    float stop_transmittance, float* HWY_RESTRICT color, float* HWY_RESTRICT transmittance) {
   return ForVoxelType(v.type, [&](auto type) {
-    return CompositeRunOf<decltype(type)::value>(v, s, origin, direction, t0, j, step, first, count, stop_transmittance, color,
-                                  transmittance);
+    return CompositeRunOf<decltype(type)::value>(v, s, origin, direction, t0, j, step, ranges, range_count,
+                                                 stop_transmittance, color, transmittance);
   });
 }
 
@@ -1057,7 +1068,7 @@ namespace voxray {
 HWY_EXPORT(SampleRun);
 HWY_EXPORT(BisectCrossings);
 HWY_EXPORT(SamplePoints);
-HWY_EXPORT(CompositeRun);
+HWY_EXPORT(CompositeRanges);
 HWY_EXPORT(ReduceRun);
 HWY_EXPORT(FirstAtOrAbove);
 HWY_EXPORT(TargetName);
@@ -1158,8 +1169,15 @@ int reduceRun(const SimdVolume& volume, const float origin[3], const float direc
 int compositeRun(const SimdVolume& volume, const SimdComposite& terms, const float origin[3], const float direction[3],
                  float t0, float j, float step, int first, int count, float stop_transmittance, float color[3],
                  float* transmittance) {
-  return HWY_DYNAMIC_DISPATCH(CompositeRun)(volume, terms, origin, direction, t0, j, step, first, count,
-                                            stop_transmittance, color, transmittance);
+  const SampleRange range{first, first + count};
+  return compositeRanges(volume, terms, origin, direction, t0, j, step, &range, 1, stop_transmittance, color, transmittance);
+}
+
+int compositeRanges(const SimdVolume& volume, const SimdComposite& terms, const float origin[3],
+                    const float direction[3], float t0, float j, float step, const SampleRange* ranges, int range_count,
+                    float stop_transmittance, float color[3], float* transmittance) {
+  return HWY_DYNAMIC_DISPATCH(CompositeRanges)(volume, terms, origin, direction, t0, j, step, ranges, range_count,
+                                               stop_transmittance, color, transmittance);
 }
 
 void shadeHits(const SimdComposite& terms, const RayBatch& world_rays, const float* t_hit, const float* dx,

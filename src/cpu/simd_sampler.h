@@ -143,6 +143,16 @@ std::vector<float> channelMajor(const float* rgba, int entries);
 int compositeRun(const SimdVolume& volume, const SimdComposite& terms, const float origin[3], const float direction[3],
                  float t0, float j, float step, int first, int count, float stop_transmittance, float color[3],
                  float* transmittance);
+// The same over several runs of samples of one ray at once, `ranges` in order along it (samples
+// [begin, end) of each, as in sampleRun): what one call of compositeRun per range would give, with
+// the set-up of one call. Returns the samples used in all (the sum of the ranges' lengths unless
+// the ray stopped).
+struct SampleRange {
+  int begin = 0, end = 0;
+};
+int compositeRanges(const SimdVolume& volume, const SimdComposite& terms, const float origin[3],
+                    const float direction[3], float t0, float j, float step, const SampleRange* ranges, int range_count,
+                    float stop_transmittance, float color[3], float* transmittance);
 
 // The primary rays of pixels (x0 + i, y), i < count <= kPrimaryRayBatch, side by side: DESIGN.md
 // §5's ray through the pixel centre (perspective or orthographic), in world and index space, and
