@@ -4,6 +4,7 @@
 #include <tuple>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <limits>
 #include <random>
@@ -469,7 +470,20 @@ TEST(Simd, PrimaryRaysAreTheCamerasRaysThroughThePixelCentres) {
 // transmittance, the same colour to rounding (summed once instead of once a run). Runs with gaps
 // between them: a kernel that ran on through a gap, left a run out or went on past an opaque
 // point would give another transmittance.
+// Then the rays in groups of up to 16 in one compositeRays call each, as the renderer makes them:
+// each ray's numbers exactly as its own call gave them (a kernel that carried a ray's colour sums
+// or stop into the next ray, or left the rays after a stopped one out, would not).
 void rangesCompositeAsOneCallEach(const SimdVolume& sv, const SimdComposite& terms, std::array<std::int64_t, 3> dims) {
+  struct Ray {
+    float o[3], d[3];
+    std::vector<SampleRange> ranges;
+    float stop;
+    float color[3];
+    float transmittance;
+    int used;
+  };
+  std::vector<Ray> rays;
+  const float t0 = 0.1f, j = 0.37f, step = 0.3f;
   std::mt19937 rng(17);
   std::uniform_real_distribution<float> pos(-1.0f, float(std::max({dims[0], dims[1], dims[2]})) + 1.0f);
   std::uniform_real_distribution<float> dir(-1.0f, 1.0f);
@@ -477,11 +491,10 @@ void rangesCompositeAsOneCallEach(const SimdVolume& sv, const SimdComposite& ter
   int stopped_in_a_later_range = 0, ran_through = 0;
   for (int ray = 0; ray < 300; ++ray) {
     const float o[3] = {pos(rng), pos(rng), pos(rng)}, d[3] = {dir(rng), dir(rng), dir(rng)};
-    const float t0 = 0.1f, j = 0.37f, step = 0.3f;
-    const float stop = ray % 2 ? 0.3f : 0.0f;  // half the rays can stop early
+    const float stop = ray % 4 < 2 ? 0.3f : 0.0f;  // half the rays can stop early
     SimdComposite ray_terms = terms;
-    for (int c = 0; c < 3; ++c) ray_terms.world_direction[c] = d[c];
-    std::vector<SampleRange> ranges(std::size_t(range_count(rng)));
+    for (int c = 0; c < 3; ++c) ray_terms.world_origin[c] = o[c], ray_terms.world_direction[c] = d[c];
+    std::vector<SampleRange> ranges(std::size_t(ray % 23 == 0 ? 0 : range_count(rng)));
     int begin = ray % 5;
     for (SampleRange& r : ranges) r.begin = begin, r.end = begin + length(rng), begin = r.end + gap(rng);
     float one_by_one[3] = {0, 0, 0}, t_one = 1.0f;
@@ -503,9 +516,39 @@ void rangesCompositeAsOneCallEach(const SimdVolume& sv, const SimdComposite& ter
     for (int c = 0; c < 3; ++c) ASSERT_NEAR(together[c], one_by_one[c], 1e-5f) << "ray " << ray << " channel " << c;
     stopped_in_a_later_range += stopped_in > 0;
     ran_through += stopped_in < 0 && t_one < 1.0f;
+    rays.push_back({{o[0], o[1], o[2]}, {d[0], d[1], d[2]}, ranges, stop, {together[0], together[1], together[2]}, t_together, used_together});
   }
   EXPECT_GT(stopped_in_a_later_range, 5) << "rays must stop in a run after their first";
   EXPECT_GT(ran_through, 5) << "rays must composite all their runs";
+  // The groups: rays of one stop transmittance (a call has one), 1 to 16 of them.
+  for (float stop : {0.3f, 0.0f}) {
+    std::vector<const Ray*> same_stop;
+    for (const Ray& r : rays)
+      if (r.stop == stop) same_stop.push_back(&r);
+    for (std::size_t at = 0, size = 1; at < same_stop.size(); at += size, size = size % 16 + 1) {
+      const std::size_t n = std::min(size, same_stop.size() - at);
+      std::vector<CompositeJob> jobs(n);
+      std::vector<std::array<float, 3>> color(n, {0.0f, 0.0f, 0.0f});
+      std::vector<float> transmittance(n, 1.0f);
+      for (std::size_t k = 0; k < n; ++k) {
+        const Ray& r = *same_stop[at + k];
+        jobs[k].origin = r.o, jobs[k].direction = r.d, jobs[k].world_origin = r.o, jobs[k].world_direction = r.d;
+        jobs[k].t0 = t0, jobs[k].j = j;
+        jobs[k].ranges = r.ranges.data(), jobs[k].range_count = int(r.ranges.size());
+        jobs[k].color = color[k].data(), jobs[k].transmittance = &transmittance[k];
+        jobs[k].used = -1;
+      }
+      SimdComposite shared = terms;  // its world ray is not read
+      for (int c = 0; c < 3; ++c) shared.world_origin[c] = shared.world_direction[c] = std::nanf("");
+      compositeRays(sv, shared, step, stop, jobs.data(), int(n));
+      for (std::size_t k = 0; k < n; ++k) {
+        const Ray& r = *same_stop[at + k];
+        ASSERT_EQ(jobs[k].used, r.used) << "group of " << n << " ray " << k;
+        ASSERT_EQ(transmittance[k], r.transmittance) << "group of " << n << " ray " << k;
+        for (int c = 0; c < 3; ++c) ASSERT_EQ(color[k][c], r.color[c]) << "group of " << n << " ray " << k << " channel " << c;
+      }
+    }
+  }
 }
 
 TEST(Simd, RangesCompositeInOneCallAsInOneCallEach) {
@@ -519,10 +562,14 @@ TEST(Simd, RangesCompositeInOneCallAsInOneCallEach) {
     table[4 * e + 0] = x, table[4 * e + 1] = 1.0f - x, table[4 * e + 2] = 0.5f, table[4 * e + 3] = x > 0.6f ? 0.2f * x : 0.0f;
   }
   const std::vector<float> channels = channelMajor(table.data(), 256);
-  const SimdComposite terms = shadedTerms(channels, 100.0f);
+  const SimdComposite headlight = shadedTerms(channels, 100.0f);
+  SimdComposite point_light = headlight;  // its vectors from each ray's world origin and direction
+  point_light.headlight = false;
+  point_light.light_position[0] = 40.0f, point_light.light_position[1] = -10.0f, point_light.light_position[2] = 25.0f;
   forEachSimdTarget([&](const char* target) {
     SCOPED_TRACE(target);
-    for (const SimdVolume& sv : {makeSimdVolume(v), makeSimdVolume(v, &pairs)}) rangesCompositeAsOneCallEach(sv, terms, dims);
+    for (const SimdVolume& sv : {makeSimdVolume(v), makeSimdVolume(v, &pairs)})
+      for (const SimdComposite* terms : {&headlight, static_cast<const SimdComposite*>(&point_light)}) rangesCompositeAsOneCallEach(sv, *terms, dims);
   });
 }
 

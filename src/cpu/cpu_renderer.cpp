@@ -574,11 +574,11 @@ class Marcher {
   // Walks lanes [0, count) of `walk` to their ends, and calls take(i, t_begin, t_end, key) for
   // each stretch of consecutive passing bricks of lane i, front to back (key: the stretch's
   // largest; t_end +infinity for the stretch that ends the ray), until take returns false for
-  // that lane. After each call of walkBricks, calls taken(i) for each lane that was taking
-  // stretches, once its stretches from that call are taken; the lane stops where it returns false.
-  template <typename Take, typename Taken>
+  // that lane. After each call of walkBricks, once every lane's stretches from it are taken,
+  // calls stepped(taking), which may clear taking[i] to stop lane i.
+  template <typename Take, typename Stepped>
   void forEachPassingStretch(const float* keys, int key_shift, bool negate, BrickWalk& walk, int count, Take&& take,
-                             Taken&& taken) const {
+                             Stepped&& stepped) const {
     const float infinity = std::numeric_limits<float>::infinity();
     // Per lane: a stretch of passing bricks from stretch_begin, its largest key so far.
     bool taking[kPrimaryRayBatch], open[kPrimaryRayBatch] = {};
@@ -590,7 +590,6 @@ class Marcher {
     };
     for (bool any = true; any;) {
       walkBricks(keys, key_shift, negate, walk, count);
-      any = false;
       for (int i = 0; i < count; ++i) {
         if (!taking[i]) continue;
         const int slots = walk.slots[i];
@@ -611,7 +610,10 @@ class Marcher {
           if (taking[i] && open[i]) close(i, infinity);
           taking[i] = false;
         }
-        if (!taken(i)) taking[i] = false;
+      }
+      stepped(taking);
+      any = false;
+      for (int i = 0; i < count; ++i) {
         if (!taking[i]) walk.walking[i] = 0;
         any = any || taking[i];
       }
@@ -619,7 +621,7 @@ class Marcher {
   }
   template <typename Take>
   void forEachPassingStretch(const float* keys, int key_shift, bool negate, BrickWalk& walk, int count, Take&& take) const {
-    forEachPassingStretch(keys, key_shift, negate, walk, count, take, [](int) { return true; });
+    forEachPassingStretch(keys, key_shift, negate, walk, count, take, [](const bool*) {});
   }
   // The lattice samples of the stretch [t_begin, t_end) as forEachKeptRun takes them: from the
   // first at or past t_begin to the last below t_end (runEnd's test), in runs of at most
@@ -691,8 +693,8 @@ class Marcher {
     SimdComposite terms;
     float rgb[3] = {0.0f, 0.0f, 0.0f};
     float transmittance = 1.0f;
-    // Runs of samples gathered for one call of compositeRanges (addCompositeRow): a call has a
-    // set-up of ~100 cycles, and the chest composite's rays cross ~2.4 occupied stretches each.
+    // Runs of samples gathered for compositeRays (addCompositeRow): a call has a set-up of ~100
+    // cycles, and a walk step gives a chest composite ray ~2.3 occupied stretches.
     static constexpr int kMaxRanges = 32;
     SampleRange ranges[kMaxRanges];
     int range_count = 0;
@@ -711,22 +713,39 @@ class Marcher {
     end = k + used;
     return false;
   }
-  // Composites the runs gathered in c.ranges in one vectorised call, and adds the samples used to
-  // `samples`; false once the ray is opaque enough to stop.
-  bool compositeRanges(CompositeRay& c, std::uint64_t& samples) const {
-    if (c.range_count == 0) return true;
+  // Composites the runs gathered in rays c[0, count) in one vectorised call, and adds the samples
+  // used to `samples`; going_on[i] = false for each ray i that is then opaque enough to stop.
+  void compositeGathered(CompositeRay* c, int count, bool* going_on, std::uint64_t& samples) const {
+    CompositeJob jobs[kPrimaryRayBatch];
+    int ray_of[kPrimaryRayBatch], gathered[kPrimaryRayBatch], job_count = 0;
+    for (int i = 0; i < count; ++i) {
+      if (c[i].range_count == 0) continue;
+      CompositeJob& job = jobs[job_count];
+      const IndexRay& ray = *c[i].ray;
+      job.origin = glm::value_ptr(ray.origin), job.direction = glm::value_ptr(ray.direction);
+      job.world_origin = glm::value_ptr(ray.world_origin), job.world_direction = glm::value_ptr(ray.world_direction);
+      job.t0 = ray.t0, job.j = c[i].j;
+      job.ranges = c[i].ranges, job.range_count = c[i].range_count;
+      job.color = c[i].rgb, job.transmittance = &c[i].transmittance;
+      gathered[job_count] = 0;
+      for (int r = 0; r < c[i].range_count; ++r) gathered[job_count] += c[i].ranges[r].end - c[i].ranges[r].begin;
+      ray_of[job_count++] = i;
+      c[i].range_count = 0;
+    }
+    if (job_count == 0) return;
     const float stop = 1.0f - p_.march.x;
-    int gathered = 0;
-    for (int r = 0; r < c.range_count; ++r) gathered += c.ranges[r].end - c.ranges[r].begin;
-    const int used = voxray::compositeRanges(simd_volume_, c.terms, glm::value_ptr(c.ray->origin), glm::value_ptr(c.ray->direction), c.ray->t0, c.j, step_, c.ranges, c.range_count, stop, c.rgb, &c.transmittance);
-    c.range_count = 0;
-    samples += std::uint64_t(used);
-    return used == gathered && c.transmittance > stop;
+    compositeRays(simd_volume_, simd_terms_, step_, stop, jobs, job_count);
+    for (int k = 0; k < job_count; ++k) {
+      samples += std::uint64_t(jobs[k].used);
+      if (jobs[k].used < gathered[k] || *jobs[k].transmittance <= stop) going_on[ray_of[k]] = false;
+    }
   }
   // Adds the run [k, end) to c.ranges, compositing them first where they are full; false once the
   // ray is opaque enough to stop.
   bool gatherRange(CompositeRay& c, int k, int end, std::uint64_t& samples) const {
-    if (c.range_count == CompositeRay::kMaxRanges && !compositeRanges(c, samples)) return false;
+    bool going_on = true;
+    if (c.range_count == CompositeRay::kMaxRanges) compositeGathered(&c, 1, &going_on, samples);
+    if (!going_on) return false;
     c.ranges[c.range_count++] = {k, end};
     return true;
   }
@@ -743,7 +762,7 @@ class Marcher {
       startComposite(c[i], ray[i], j);
       if (c[i].n > 0) setWalkLane(walk, i, ray[i], firstSample(ray[i], j), 0.5f);
     });
-    // A lane's runs from one step of the walk are composited in one call.
+    // The lanes' runs from one step of the walk are composited in one call.
     std::uint64_t gathered = 0;  // counted by compositeRanges instead, as the samples used
     forEachPassingStretch(
         occupied_keys_.data(), 0, false, walk, count,
@@ -751,7 +770,7 @@ class Marcher {
           return forEachRunOfStretch(ray[i], c[i].j, c[i].n, t_begin, t_end, kCompositeRun, gathered,
                                      [&](int k, int& end) { return gatherRange(c[i], k, end, samples); });
         },
-        [&](int i) { return compositeRanges(c[i], samples); });
+        [&](bool* taking) { compositeGathered(c, count, taking, samples); });
     for (int i = 0; i < count; ++i) sum.at(x0 + i, y) += withBackground(compositeColor(c[i]));
   }
 

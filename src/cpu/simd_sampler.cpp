@@ -413,6 +413,7 @@ template <class DF>
 struct RaySamples {
   using VF = hn::Vec<DF>;
   VF o_x, o_y, o_z, d_x, d_y, d_z, t0, j, step;
+  RaySamples() = default;
   RaySamples(DF df, const float* origin, const float* direction, float t0_, float j_, float step_)
       : o_x(hn::Set(df, origin[0])), o_y(hn::Set(df, origin[1])), o_z(hn::Set(df, origin[2])),
         d_x(hn::Set(df, direction[0])), d_y(hn::Set(df, direction[1])), d_z(hn::Set(df, direction[2])),
@@ -633,15 +634,13 @@ struct BlinnPhong {
 };
 
 template <ScalarType kType>
-int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* origin, const float* direction,
-                   float t0, float j, float step, const SampleRange* HWY_RESTRICT ranges, int range_count,
-                   float stop_transmittance, float* HWY_RESTRICT color, float* HWY_RESTRICT transmittance) {
+void CompositeRaysOf(const SimdVolume& v, const SimdComposite& s, float step, float stop_transmittance,
+                     CompositeJob* HWY_RESTRICT jobs, int job_count) {
   const hn::ScalableTag<float> df;
   const hn::RebindToSigned<decltype(df)> di;
   using VF = hn::Vec<decltype(df)>;
   const int lanes = int(hn::Lanes(df));
   const Lattice<decltype(df), kType> lattice(v);
-  const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
   const bool rows = s.gradient_h == 1.0f && lattice.rows;
   const bool cell_rows_usable = rows && s.shading && kType == ScalarType::u8;
   // With the y-pair copy a value alone is two gathers against the rows' four, which only pay
@@ -664,35 +663,53 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
   const auto before_visible = hn::Set(di, s.tf_visible_first_cell - 1), after_visible = hn::Set(di, s.tf_visible_last_cell + 1);
   const auto threshold = hn::Set(df, s.threshold);
   const BlinnPhong<decltype(df)> blinn_phong(df, s);
-  const VF wo[3] = {hn::Set(df, s.world_origin[0]), hn::Set(df, s.world_origin[1]), hn::Set(df, s.world_origin[2])};
-  const VF wd[3] = {hn::Set(df, s.world_direction[0]), hn::Set(df, s.world_direction[1]), hn::Set(df, s.world_direction[2])};
   const auto h = hn::Set(df, s.gradient_h);
-  // A headlight shines along the ray: L and H are the same for every sample of it, so they
-  // (and H's length, a square root and a division) are made once per call.
-  VF headlight_l[3], headlight_hv[3];
-  BlinnPhong<decltype(df)>::Headlight(wd, headlight_l, headlight_hv);
-  const auto headlight_inv_h = BlinnPhong<decltype(df)>::InverseLength(df, headlight_hv);
-  float T = *transmittance;
-  // The weighted colours, summed across the lanes once per call rather than once a vector.
-  VF rgb_sum[3] = {zero, zero, zero};
-  auto finish = [&](int used) HWY_ATTR {
-    for (int ch = 0; ch < 3; ++ch) color[ch] += hn::GetLane(hn::SumOfLanes(df, rgb_sum[ch]));
-    *transmittance = T;
-    return used;
+  // The ray of the current job: its samples, its world origin and direction for the light
+  // vectors, and with a headlight L and H, the same for every sample of it (and H's length, a
+  // square root and a division), made once per ray.
+  RaySamples<decltype(df)> ray;
+  VF wo[3], wd[3], headlight_l[3], headlight_hv[3], headlight_inv_h;
+  float T = 1.0f;
+  // The weighted colours, summed across the lanes once per ray rather than once a vector.
+  VF rgb_sum[3];
+  const SampleRange* ranges = nullptr;
+  int range_count = 0;
+  auto startJob = [&](const CompositeJob& job) HWY_ATTR {
+    ray = RaySamples<decltype(df)>(df, job.origin, job.direction, job.t0, job.j, step);
+    for (int r = 0; r < 3; ++r) wo[r] = hn::Set(df, job.world_origin[r]), wd[r] = hn::Set(df, job.world_direction[r]);
+    BlinnPhong<decltype(df)>::Headlight(wd, headlight_l, headlight_hv);
+    headlight_inv_h = BlinnPhong<decltype(df)>::InverseLength(df, headlight_hv);
+    T = *job.transmittance;
+    for (int ch = 0; ch < 3; ++ch) rgb_sum[ch] = zero;
+    ranges = job.ranges, range_count = job.range_count;
+  };
+  auto finishJob = [&](CompositeJob& job, int used) HWY_ATTR {
+    for (int ch = 0; ch < 3; ++ch) job.color[ch] += hn::GetLane(hn::SumOfLanes(df, rgb_sum[ch]));
+    *job.transmittance = T;
+    job.used = used;
   };
   constexpr int kMaxLanes = HWY_MAX_BYTES / sizeof(float);
   int shift_count = 0;  // log2(lanes) steps of 1, 2, 4, ...
   std::optional<ShiftUpFillOne<decltype(df)>> shifts[8];
   for (int shift = 1; shift < lanes; shift *= 2) shifts[shift_count++].emplace(df, shift);
 
-  // One loop over the vectors of all the ranges (a loop per range measured 6 % slower: brain
-  // composite, the compiler spilled more).
-  int done = 0;  // samples of the ranges before this one
-  int range = -1, first = 0, count = 0;
+  // One loop over the vectors of all the jobs' ranges (a loop per range measured 6 % slower:
+  // brain composite, the compiler spilled more).
+  int job = -1;
+  bool job_open = false;  // the job's colour and transmittance not yet stored
+  int range = 0, first = 0, count = 0;
+  int done = 0;  // the job's samples in the ranges before this one
   for (int i = 0;; i += lanes) {
-    if (i >= count) {  // on to the next range
+    if (i >= count) {  // on to the next range, or the next job
       done += std::max(count, 0);
-      if (++range == range_count) break;
+      count = 0;
+      if (++range >= range_count) {
+        if (job_open) finishJob(jobs[job], done);
+        if (++job >= job_count) break;
+        startJob(jobs[job]);
+        job_open = true, range = 0, done = 0, i = -lanes;
+        if (range_count == 0) continue;
+      }
       first = ranges[range].begin, count = ranges[range].end - first, i = -lanes;
       last_visible = false;  // the vector before lies beyond a gap
       continue;
@@ -797,9 +814,11 @@ int CompositeRunOf(const SimdVolume& v, const SimdComposite& s, const float* ori
     alignas(64) float lanes_after[kMaxLanes];
     hn::Store(after, df, lanes_after);
     T = lanes_after[used - 1];
-    if (stopped) return finish(done + i + used);
+    if (stopped) {  // on to the next job
+      finishJob(jobs[job], done + i + used);
+      job_open = false, range = range_count, count = 0, i = -lanes;
+    }
   }
-  return finish(done);
 }
 
 void MakePrimaryRays(const RenderParams& p, int x0, int y, int count, PrimaryRays& rays) {
@@ -963,12 +982,10 @@ int ReduceRun(const SimdVolume& v, const float* origin, const float* direction, 
   });
 }
 
-int CompositeRanges(const SimdVolume& v, const SimdComposite& s, const float* origin, const float* direction,
-                    float t0, float j, float step, const SampleRange* HWY_RESTRICT ranges, int range_count,
-                    float stop_transmittance, float* HWY_RESTRICT color, float* HWY_RESTRICT transmittance) {
-  return ForVoxelType(v.type, [&](auto type) {
-    return CompositeRunOf<decltype(type)::value>(v, s, origin, direction, t0, j, step, ranges, range_count,
-                                                 stop_transmittance, color, transmittance);
+void CompositeRays(const SimdVolume& v, const SimdComposite& s, float step, float stop_transmittance,
+                   CompositeJob* HWY_RESTRICT jobs, int job_count) {
+  ForVoxelType(v.type, [&](auto type) {
+    CompositeRaysOf<decltype(type)::value>(v, s, step, stop_transmittance, jobs, job_count);
   });
 }
 
@@ -1068,7 +1085,7 @@ namespace voxray {
 HWY_EXPORT(SampleRun);
 HWY_EXPORT(BisectCrossings);
 HWY_EXPORT(SamplePoints);
-HWY_EXPORT(CompositeRanges);
+HWY_EXPORT(CompositeRays);
 HWY_EXPORT(ReduceRun);
 HWY_EXPORT(FirstAtOrAbove);
 HWY_EXPORT(TargetName);
@@ -1176,8 +1193,17 @@ int compositeRun(const SimdVolume& volume, const SimdComposite& terms, const flo
 int compositeRanges(const SimdVolume& volume, const SimdComposite& terms, const float origin[3],
                     const float direction[3], float t0, float j, float step, const SampleRange* ranges, int range_count,
                     float stop_transmittance, float color[3], float* transmittance) {
-  return HWY_DYNAMIC_DISPATCH(CompositeRanges)(volume, terms, origin, direction, t0, j, step, ranges, range_count,
-                                               stop_transmittance, color, transmittance);
+  CompositeJob job;
+  job.origin = origin, job.direction = direction, job.world_origin = terms.world_origin,
+  job.world_direction = terms.world_direction, job.t0 = t0, job.j = j;
+  job.ranges = ranges, job.range_count = range_count, job.color = color, job.transmittance = transmittance;
+  compositeRays(volume, terms, step, stop_transmittance, &job, 1);
+  return job.used;
+}
+
+void compositeRays(const SimdVolume& volume, const SimdComposite& terms, float step, float stop_transmittance,
+                   CompositeJob* jobs, int job_count) {
+  HWY_DYNAMIC_DISPATCH(CompositeRays)(volume, terms, step, stop_transmittance, jobs, job_count);
 }
 
 void shadeHits(const SimdComposite& terms, const RayBatch& world_rays, const float* t_hit, const float* dx,

@@ -153,6 +153,24 @@ struct SampleRange {
 int compositeRanges(const SimdVolume& volume, const SimdComposite& terms, const float origin[3],
                     const float direction[3], float t0, float j, float step, const SampleRange* ranges, int range_count,
                     float stop_transmittance, float color[3], float* transmittance);
+// The same for several rays in one call, job by job (a call's set-up, ~100 cycles, then comes
+// once for all of them): each job's ranges onto its colour and transmittance, as compositeRanges
+// with its origin, direction, t0 and j, and its world origin and direction in place of the terms'
+// (whose world_origin and world_direction are not read). Sets each job's `used`.
+struct CompositeJob {
+  const float* origin = nullptr;  // index space, as compositeRun's
+  const float* direction = nullptr;
+  const float* world_origin = nullptr;  // the ray in world space, for the light vectors
+  const float* world_direction = nullptr;
+  float t0 = 0.0f, j = 0.5f;
+  const SampleRange* ranges = nullptr;
+  int range_count = 0;
+  float* color = nullptr;  // premultiplied RGB, added to
+  float* transmittance = nullptr;
+  int used = 0;  // set: the samples used in all
+};
+void compositeRays(const SimdVolume& volume, const SimdComposite& terms, float step, float stop_transmittance,
+                   CompositeJob* jobs, int job_count);
 
 // The primary rays of pixels (x0 + i, y), i < count <= kPrimaryRayBatch, side by side: DESIGN.md
 // §5's ray through the pixel centre (perspective or orthographic), in world and index space, and
