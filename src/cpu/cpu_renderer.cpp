@@ -684,13 +684,12 @@ class Marcher {
     }
   }
 
-  // One ray of the vectorised composite: its terms (the TF, shading and the ray for the light
-  // vectors), the colour so far (premultiplied) and its transmittance.
+  // One ray of the vectorised composite: the colour so far (premultiplied) and its
+  // transmittance, and its runs of samples still to composite.
   struct CompositeRay {
     const IndexRay* ray = nullptr;
     float j = 0.5f;
     int n = 0;  // lattice samples on the ray
-    SimdComposite terms;
     float rgb[3] = {0.0f, 0.0f, 0.0f};
     float transmittance = 1.0f;
     // Runs of samples gathered for compositeRays (addCompositeRow): a call has a set-up of ~100
@@ -701,17 +700,16 @@ class Marcher {
   };
   void startComposite(CompositeRay& c, const IndexRay& ray, float j) const {
     c.ray = &ray, c.j = j, c.n = sampleCount(ray, j);
-    c.terms = simd_terms_;
-    for (int a = 0; a < 3; ++a) c.terms.world_origin[a] = ray.world_origin[a], c.terms.world_direction[a] = ray.world_direction[a];
   }
   // Composites samples [k, end) in one vectorised call (colour, TF, shading and blending); false
   // once the ray is opaque enough to stop, `end` then past the last sample used.
   bool compositeSamples(CompositeRay& c, int k, int& end) const {
-    const float stop = 1.0f - p_.march.x;
-    int used = compositeRun(simd_volume_, c.terms, glm::value_ptr(c.ray->origin), glm::value_ptr(c.ray->direction), c.ray->t0, c.j, step_, k, end - k, stop, c.rgb, &c.transmittance);
-    if (used == end - k && c.transmittance > stop) return true;
-    end = k + used;
-    return false;
+    c.ranges[0] = {k, end}, c.range_count = 1;
+    bool going_on = true;
+    std::uint64_t used = 0;
+    compositeGathered(&c, 1, &going_on, used);
+    if (!going_on) end = k + int(used);
+    return going_on;
   }
   // Composites the runs gathered in rays c[0, count) in one vectorised call, and adds the samples
   // used to `samples`; going_on[i] = false for each ray i that is then opaque enough to stop.
@@ -1087,7 +1085,7 @@ class Marcher {
   float step_;
   bool nearest_ = false, shading_ = false, headlight_ = false, skipping_ = false, simd_ = false;
   SimdVolume simd_volume_;
-  SimdComposite simd_terms_;  // the per-ray fields are filled in composite()
+  SimdComposite simd_terms_;  // its world ray unused: each CompositeJob carries its own
   const std::uint8_t* cell_mask_ = nullptr;  // composite and isosurface: CpuRenderer's cell mask
   float h_;
   glm::mat3 gradient_to_world_;

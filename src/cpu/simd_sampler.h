@@ -119,7 +119,7 @@ struct SimdComposite {
   float gradient_to_world[9] = {};       // column-major, index gradient -> world gradient
   float light_position[3] = {}, light_color[3] = {};
   float ambient = 0.0f, diffuse = 0.0f, specular = 0.0f, shininess = 0.0f;
-  float world_origin[3] = {}, world_direction[3] = {};  // the ray, for the light vectors
+  float world_origin[3] = {}, world_direction[3] = {};  // the ray, for the light vectors (compositeRays: each job its own)
   // Optional: the cell mask (cpu/cell_mask.h) of the values the TF can show. A vector of
   // samples whose cells all have bit 0 is transparent: after a transparent vector the next is
   // tested against the mask, and left out before it is interpolated where it fails. Null:
