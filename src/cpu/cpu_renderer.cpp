@@ -693,7 +693,8 @@ class Marcher {
     float rgb[3] = {0.0f, 0.0f, 0.0f};
     float transmittance = 1.0f;
     // Runs of samples gathered for compositeRays (addCompositeRow): a call has a set-up of ~100
-    // cycles, and a walk step gives a chest composite ray ~2.3 occupied stretches.
+    // cycles, and a walk step gives a chest composite ray ~2.3 occupied stretches (at most 8 runs
+    // in the bench scenes at 512² and 1024²; more than kMaxRanges are composited in two calls).
     static constexpr int kMaxRanges = 32;
     SampleRange ranges[kMaxRanges];
     int range_count = 0;
