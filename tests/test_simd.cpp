@@ -325,7 +325,6 @@ void yPairsMatchTheVolume(std::array<std::int64_t, 3> dims) {
     float o[3] = {pos(rng), pos(rng), pos(rng)}, d[3] = {dir(rng), dir(rng), dir(rng)};
     const float t0 = 0.1f, j = 0.61f, step = 0.35f;
     const int first = ray % 7, count = 1 + ray % kSimdRunMax;
-    for (int c = 0; c < 3; ++c) terms.world_direction[c] = d[c];
     SimdComposite by_entry = terms;
     by_entry.tf_rgba = table.data();
     const SimdVolume* reads[3] = {&plain, &paired, &loaded};
@@ -338,7 +337,7 @@ void yPairsMatchTheVolume(std::array<std::int64_t, 3> dims) {
       lo[r] = inf, hi[r] = -inf, sum[r] = 0.0;
       reduceRun(*reads[r], o, d, t0, j, step, first, count, -inf, inf, &lo[r], &hi[r], &sum[r]);
       color[r][0] = color[r][1] = color[r][2] = 0.0f, transmittance[r] = 1.0f;
-      used[r] = compositeRun(*reads[r], *tfs[r], o, d, t0, j, step, first, count, 0.05f, color[r], &transmittance[r]);
+      used[r] = compositeRun(*reads[r], *tfs[r], o, d, o, d, t0, j, step, first, count, 0.05f, color[r], &transmittance[r]);
     }
     for (int r = 1; r < 3; ++r) {
       SCOPED_TRACE(r == 1 ? "y-pair copy by gathers" : "y-pair copy by plain loads, TF entry by entry");
@@ -384,7 +383,7 @@ TEST(Simd, CompositeKernelLerpsTheTransferFunctionsTwoEntries) {
       for (int c = 0; c < 4; ++c) expected[c] = table[4 * cell + c] + (table[4 * (cell + 1) + c] - table[4 * cell + c]) * f;
       const float o[3] = {1.0f, 3.0f, 2.5f}, d[3] = {1.0f, 0.0f, 0.0f};
       float color[3] = {0.0f, 0.0f, 0.0f}, transmittance = 1.0f;
-      ASSERT_EQ(compositeRun(sv, terms, o, d, 0.0f, 0.5f, 0.5f, 0, 1, 0.0f, color, &transmittance), 1);
+      ASSERT_EQ(compositeRun(sv, terms, o, d, o, d, 0.0f, 0.5f, 0.5f, 0, 1, 0.0f, color, &transmittance), 1);
       EXPECT_NEAR(transmittance, 1.0f - expected[3], 1e-6f) << target << " value " << value;
       for (int c = 0; c < 3; ++c) EXPECT_NEAR(color[c], expected[3] * expected[c], 1e-6f) << target << " channel " << c;
     }
@@ -465,7 +464,7 @@ TEST(Simd, PrimaryRaysAreTheCamerasRaysThroughThePixelCentres) {
   }
 }
 
-// Several runs of a ray's samples in one call (compositeRanges, as the renderer gathers a ray's
+// Several runs of a ray's samples in one call (one compositeRays job, as the renderer gathers a ray's
 // occupied stretches) against one compositeRun call per run: the same samples used, the same
 // transmittance, the same colour to rounding (summed once instead of once a run). Runs with gaps
 // between them: a kernel that ran on through a gap, left a run out or went on past an opaque
@@ -492,8 +491,6 @@ void rangesCompositeAsOneCallEach(const SimdVolume& sv, const SimdComposite& ter
   for (int ray = 0; ray < 300; ++ray) {
     const float o[3] = {pos(rng), pos(rng), pos(rng)}, d[3] = {dir(rng), dir(rng), dir(rng)};
     const float stop = ray % 4 < 2 ? 0.3f : 0.0f;  // half the rays can stop early
-    SimdComposite ray_terms = terms;
-    for (int c = 0; c < 3; ++c) ray_terms.world_origin[c] = o[c], ray_terms.world_direction[c] = d[c];
     std::vector<SampleRange> ranges(std::size_t(ray % 23 == 0 ? 0 : range_count(rng)));
     int begin = ray % 5;
     for (SampleRange& r : ranges) r.begin = begin, r.end = begin + length(rng), begin = r.end + gap(rng);
@@ -501,7 +498,7 @@ void rangesCompositeAsOneCallEach(const SimdVolume& sv, const SimdComposite& ter
     int used_one = 0, stopped_in = -1;
     for (std::size_t r = 0; r < ranges.size(); ++r) {
       const int count = ranges[r].end - ranges[r].begin;
-      const int used = compositeRun(sv, ray_terms, o, d, t0, j, step, ranges[r].begin, count, stop, one_by_one, &t_one);
+      const int used = compositeRun(sv, terms, o, d, o, d, t0, j, step, ranges[r].begin, count, stop, one_by_one, &t_one);
       used_one += used;
       if (used < count || t_one <= stop) {
         stopped_in = int(r);
@@ -509,8 +506,11 @@ void rangesCompositeAsOneCallEach(const SimdVolume& sv, const SimdComposite& ter
       }
     }
     float together[3] = {0, 0, 0}, t_together = 1.0f;
-    const int used_together =
-        compositeRanges(sv, ray_terms, o, d, t0, j, step, ranges.data(), int(ranges.size()), stop, together, &t_together);
+    CompositeJob job;
+    job.origin = o, job.direction = d, job.world_origin = o, job.world_direction = d, job.t0 = t0, job.j = j;
+    job.ranges = ranges.data(), job.range_count = int(ranges.size()), job.color = together, job.transmittance = &t_together;
+    compositeRays(sv, terms, step, stop, &job, 1);
+    const int used_together = job.used;
     ASSERT_EQ(used_together, used_one) << "ray " << ray;
     ASSERT_EQ(t_together, t_one) << "ray " << ray;
     for (int c = 0; c < 3; ++c) ASSERT_NEAR(together[c], one_by_one[c], 1e-5f) << "ray " << ray << " channel " << c;
@@ -538,9 +538,7 @@ void rangesCompositeAsOneCallEach(const SimdVolume& sv, const SimdComposite& ter
         jobs[k].color = color[k].data(), jobs[k].transmittance = &transmittance[k];
         jobs[k].used = -1;
       }
-      SimdComposite shared = terms;  // its world ray is not read
-      for (int c = 0; c < 3; ++c) shared.world_origin[c] = shared.world_direction[c] = std::nanf("");
-      compositeRays(sv, shared, step, stop, jobs.data(), int(n));
+      compositeRays(sv, terms, step, stop, jobs.data(), int(n));
       for (std::size_t k = 0; k < n; ++k) {
         const Ray& r = *same_stop[at + k];
         ASSERT_EQ(jobs[k].used, r.used) << "group of " << n << " ray " << k;
@@ -705,12 +703,11 @@ void cellMaskChangesNoKernelResult(std::array<std::int64_t, 3> dims, double ampl
       const int at = firstAtOrAbove(sv, o, d, t0, j, step, first, count, level);
       ASSERT_EQ(firstAtOrAbove(sv, o, d, t0, j, step, first, count, level, mask.data()), at) << "ray " << ray;
       hits += at < count;
-      for (int c = 0; c < 3; ++c) terms.world_direction[c] = d[c];
       float color[2][3] = {{0, 0, 0}, {0, 0, 0}}, transmittance[2] = {1.0f, 1.0f};
       terms.cell_mask = nullptr;
-      const int used0 = compositeRun(sv, terms, o, d, t0, j, step, first, count, 0.05f, color[0], &transmittance[0]);
+      const int used0 = compositeRun(sv, terms, o, d, o, d, t0, j, step, first, count, 0.05f, color[0], &transmittance[0]);
       terms.cell_mask = mask.data();
-      const int used1 = compositeRun(sv, terms, o, d, t0, j, step, first, count, 0.05f, color[1], &transmittance[1]);
+      const int used1 = compositeRun(sv, terms, o, d, o, d, t0, j, step, first, count, 0.05f, color[1], &transmittance[1]);
       ASSERT_EQ(used0, used1) << "ray " << ray;
       ASSERT_EQ(transmittance[0], transmittance[1]) << "ray " << ray;
       for (int c = 0; c < 3; ++c) ASSERT_EQ(color[0][c], color[1][c]) << "ray " << ray << " channel " << c;

@@ -716,7 +716,7 @@ class Marcher {
   // used to `samples`; going_on[i] = false for each ray i that is then opaque enough to stop.
   void compositeGathered(CompositeRay* c, int count, bool* going_on, std::uint64_t& samples) const {
     CompositeJob jobs[kPrimaryRayBatch];
-    int ray_of[kPrimaryRayBatch], gathered[kPrimaryRayBatch], job_count = 0;
+    int ray_of[kPrimaryRayBatch], job_count = 0;
     for (int i = 0; i < count; ++i) {
       if (c[i].range_count == 0) continue;
       CompositeJob& job = jobs[job_count];
@@ -726,17 +726,16 @@ class Marcher {
       job.t0 = ray.t0, job.j = c[i].j;
       job.ranges = c[i].ranges, job.range_count = c[i].range_count;
       job.color = c[i].rgb, job.transmittance = &c[i].transmittance;
-      gathered[job_count] = 0;
-      for (int r = 0; r < c[i].range_count; ++r) gathered[job_count] += c[i].ranges[r].end - c[i].ranges[r].begin;
       ray_of[job_count++] = i;
       c[i].range_count = 0;
     }
     if (job_count == 0) return;
     const float stop = 1.0f - p_.march.x;
     compositeRays(simd_volume_, simd_terms_, step_, stop, jobs, job_count);
+    // The kernel stops a ray at the sample that brings T to `stop` or below, and only there.
     for (int k = 0; k < job_count; ++k) {
       samples += std::uint64_t(jobs[k].used);
-      if (jobs[k].used < gathered[k] || *jobs[k].transmittance <= stop) going_on[ray_of[k]] = false;
+      if (!(*jobs[k].transmittance > stop)) going_on[ray_of[k]] = false;
     }
   }
   // Adds the run [k, end) to c.ranges, compositing them first where they are full; false once the
@@ -762,7 +761,7 @@ class Marcher {
       if (c[i].n > 0) setWalkLane(walk, i, ray[i], firstSample(ray[i], j), 0.5f);
     });
     // The lanes' runs from one step of the walk are composited in one call.
-    std::uint64_t gathered = 0;  // counted by compositeRanges instead, as the samples used
+    std::uint64_t gathered = 0;  // not counted: compositeGathered counts the samples used
     forEachPassingStretch(
         occupied_keys_.data(), 0, false, walk, count,
         [&](int i, float t_begin, float t_end, float) {

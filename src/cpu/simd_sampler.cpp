@@ -413,7 +413,6 @@ template <class DF>
 struct RaySamples {
   using VF = hn::Vec<DF>;
   VF o_x, o_y, o_z, d_x, d_y, d_z, t0, j, step;
-  RaySamples() = default;
   RaySamples(DF df, const float* origin, const float* direction, float t0_, float j_, float step_)
       : o_x(hn::Set(df, origin[0])), o_y(hn::Set(df, origin[1])), o_z(hn::Set(df, origin[2])),
         d_x(hn::Set(df, direction[0])), d_y(hn::Set(df, direction[1])), d_z(hn::Set(df, direction[2])),
@@ -667,11 +666,14 @@ void CompositeRaysOf(const SimdVolume& v, const SimdComposite& s, float step, fl
   // The ray of the current job: its samples, its world origin and direction for the light
   // vectors, and with a headlight L and H, the same for every sample of it (and H's length, a
   // square root and a division), made once per ray.
-  RaySamples<decltype(df)> ray;
-  VF wo[3], wd[3], headlight_l[3], headlight_hv[3], headlight_inv_h;
+  // (Zeros until the first job sets them, so that no path reads a vector left unset.)
+  const float no_ray[3] = {0.0f, 0.0f, 0.0f};
+  RaySamples<decltype(df)> ray(df, no_ray, no_ray, 0.0f, 0.5f, step);
+  VF wo[3] = {zero, zero, zero}, wd[3] = {zero, zero, zero};
+  VF headlight_l[3] = {zero, zero, zero}, headlight_hv[3] = {zero, zero, zero}, headlight_inv_h = zero;
   float T = 1.0f;
   // The weighted colours, summed across the lanes once per ray rather than once a vector.
-  VF rgb_sum[3];
+  VF rgb_sum[3] = {zero, zero, zero};
   const SampleRange* ranges = nullptr;
   int range_count = 0;
   auto startJob = [&](const CompositeJob& job) HWY_ATTR {
@@ -1184,19 +1186,13 @@ int reduceRun(const SimdVolume& volume, const float origin[3], const float direc
 }
 
 int compositeRun(const SimdVolume& volume, const SimdComposite& terms, const float origin[3], const float direction[3],
-                 float t0, float j, float step, int first, int count, float stop_transmittance, float color[3],
-                 float* transmittance) {
+                 const float world_origin[3], const float world_direction[3], float t0, float j, float step, int first,
+                 int count, float stop_transmittance, float color[3], float* transmittance) {
   const SampleRange range{first, first + count};
-  return compositeRanges(volume, terms, origin, direction, t0, j, step, &range, 1, stop_transmittance, color, transmittance);
-}
-
-int compositeRanges(const SimdVolume& volume, const SimdComposite& terms, const float origin[3],
-                    const float direction[3], float t0, float j, float step, const SampleRange* ranges, int range_count,
-                    float stop_transmittance, float color[3], float* transmittance) {
   CompositeJob job;
-  job.origin = origin, job.direction = direction, job.world_origin = terms.world_origin,
-  job.world_direction = terms.world_direction, job.t0 = t0, job.j = j;
-  job.ranges = ranges, job.range_count = range_count, job.color = color, job.transmittance = transmittance;
+  job.origin = origin, job.direction = direction, job.world_origin = world_origin, job.world_direction = world_direction;
+  job.t0 = t0, job.j = j;
+  job.ranges = &range, job.range_count = 1, job.color = color, job.transmittance = transmittance;
   compositeRays(volume, terms, step, stop_transmittance, &job, 1);
   return job.used;
 }

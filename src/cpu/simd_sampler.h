@@ -119,7 +119,6 @@ struct SimdComposite {
   float gradient_to_world[9] = {};       // column-major, index gradient -> world gradient
   float light_position[3] = {}, light_color[3] = {};
   float ambient = 0.0f, diffuse = 0.0f, specular = 0.0f, shininess = 0.0f;
-  float world_origin[3] = {}, world_direction[3] = {};  // the ray, for the light vectors (compositeRays: each job its own)
   // Optional: the cell mask (cpu/cell_mask.h) of the values the TF can show. A vector of
   // samples whose cells all have bit 0 is transparent: after a transparent vector the next is
   // tested against the mask, and left out before it is interpolated where it fails. Null:
@@ -131,7 +130,8 @@ struct SimdComposite {
 // SimdComposite::tf_channels reads them.
 std::vector<float> channelMajor(const float* rgba, int entries);
 
-// Composites samples [first, first + count) of the ray (as in sampleRun) front to back
+// Composites samples [first, first + count) of the ray (as in sampleRun; world_origin and the
+// unit world_direction the same ray in world space, for the light vectors) front to back
 // onto color (premultiplied RGB) and *transmittance (T = 1 - alpha): each sample adds
 // T · alpha · rgb and multiplies T by 1 - alpha, with the colour shaded where DESIGN.md §5
 // shades it and alpha from the TF (already corrected for the step). Stops after the first
@@ -141,26 +141,20 @@ std::vector<float> channelMajor(const float* rgba, int entries);
 // number: trilinear interpolation is linear and shift-invariant), otherwise from six
 // trilinear samples.
 int compositeRun(const SimdVolume& volume, const SimdComposite& terms, const float origin[3], const float direction[3],
-                 float t0, float j, float step, int first, int count, float stop_transmittance, float color[3],
-                 float* transmittance);
-// The same over several runs of samples of one ray at once, `ranges` in order along it (samples
-// [begin, end) of each, as in sampleRun): what one call of compositeRun per range would give, with
-// the set-up of one call. Returns the samples used in all (the sum of the ranges' lengths unless
-// the ray stopped).
+                 const float world_origin[3], const float world_direction[3], float t0, float j, float step, int first,
+                 int count, float stop_transmittance, float color[3], float* transmittance);
+// The same for several runs of samples of a ray (`ranges` in order along it, samples [begin, end)
+// of each) and for several rays, job by job, in one call: a call's set-up (~100 cycles) then comes
+// once for all of them. Each job gives what one compositeRun call per range would, onto its
+// colour and transmittance, and its `used` is set to the samples used in all (the sum of the
+// ranges' lengths unless the ray stopped).
 struct SampleRange {
   int begin = 0, end = 0;
 };
-int compositeRanges(const SimdVolume& volume, const SimdComposite& terms, const float origin[3],
-                    const float direction[3], float t0, float j, float step, const SampleRange* ranges, int range_count,
-                    float stop_transmittance, float color[3], float* transmittance);
-// The same for several rays in one call, job by job (a call's set-up, ~100 cycles, then comes
-// once for all of them): each job's ranges onto its colour and transmittance, as compositeRanges
-// with its origin, direction, t0 and j, and its world origin and direction in place of the terms'
-// (whose world_origin and world_direction are not read). Sets each job's `used`.
 struct CompositeJob {
-  const float* origin = nullptr;  // index space, as compositeRun's
+  const float* origin = nullptr;  // the ray, as compositeRun's
   const float* direction = nullptr;
-  const float* world_origin = nullptr;  // the ray in world space, for the light vectors
+  const float* world_origin = nullptr;
   const float* world_direction = nullptr;
   float t0 = 0.0f, j = 0.5f;
   const SampleRange* ranges = nullptr;
@@ -231,7 +225,7 @@ void walkBricks(const float* keys, int key_shift, bool negate, BrickWalk& walk, 
 // Blinn-Phong for isosurface hits, one a lane (the composite kernel's shading, DESIGN.md §5):
 // red/green/blue[i] (the surface's colour on entry) shaded at the hit t_hit[i] of world ray i
 // (world_rays: origins and unit directions in world space), from the central differences
-// (dx, dy, dz)[i] in index space. The terms' TF and ray fields are not read. Arrays padded as a
+// (dx, dy, dz)[i] in index space. The terms' TF fields are not read. Arrays padded as a
 // RayBatch's.
 void shadeHits(const SimdComposite& terms, const RayBatch& world_rays, const float* t_hit, const float* dx,
                const float* dy, const float* dz, int count, float* red, float* green, float* blue);
