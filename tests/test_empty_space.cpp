@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <random>
 
 #include "core/empty_space.h"
@@ -35,24 +36,44 @@ Image renderWithSkipping(const Volume& v, const Scene& s, bool skip, RenderStats
 
 TEST(EmptySpace, BrickRangesCoverEveryVoxelASampleInTheBrickCanRead) {
   std::mt19937 rng(5);
-  std::uniform_real_distribution<float> u(-50.0f, 50.0f);
-  Volume v = proceduralVolume({19, 17, 10}, [&](int, int, int) { return u(rng); });
-  BrickGrid grid = buildBrickGrid(v);
-  EXPECT_EQ(grid.bricks, glm::ivec3(3, 3, 2));
-  for (int bz = 0; bz < 2; ++bz)
-    for (int by = 0; by < 3; ++by)
-      for (int bx = 0; bx < 3; ++bx) {
-        float lo = 1e9f, hi = -1e9f;
-        for (int k = std::max(0, bz * 8 - 1); k <= std::min(9, bz * 8 + 8); ++k)
-          for (int j = std::max(0, by * 8 - 1); j <= std::min(16, by * 8 + 8); ++j)
-            for (int i = std::max(0, bx * 8 - 1); i <= std::min(18, bx * 8 + 8); ++i) {
-              lo = std::min(lo, float(v.voxelValue(i, j, k)));
-              hi = std::max(hi, float(v.voxelValue(i, j, k)));
-            }
-        glm::vec2 r = grid.range[grid.index({bx, by, bz})];
-        EXPECT_EQ(r.x, lo) << bx << by << bz;
-        EXPECT_EQ(r.y, hi) << bx << by << bz;
+  // Integer voxels are compared as integers, floats as floats with NaN and Inf left out: each
+  // type against the voxels themselves.
+  for (ScalarType type : {ScalarType::f32, ScalarType::u8, ScalarType::i16}) {
+    Volume v = makeVolume({19, 17, 10}, type);
+    std::uniform_int_distribution<int> u(type == ScalarType::u8 ? 0 : -3000, type == ScalarType::u8 ? 255 : 3000);
+    visitScalarType(type, [&](auto tag) {
+      using T = decltype(tag);
+      T* voxels = v.voxels<T>();
+      for (std::int64_t i = 0; i < v.voxelCount(); ++i) voxels[i] = T(u(rng));
+      if constexpr (std::is_floating_point_v<T>) {
+        voxels[5] = std::numeric_limits<T>::quiet_NaN();
+        voxels[200] = std::numeric_limits<T>::infinity();
+        voxels[3000] = -std::numeric_limits<T>::infinity();
       }
+    });
+    // 8^3 (composite, isosurface, the shader) and 4^3 (the CPU's MIP and MinIP), and 2^3.
+    for (int shift : {kBrickShift, kExtremeBrickShift, 1}) {
+      const int size = 1 << shift;
+      BrickGrid grid = buildBrickGrid(v, shift);
+      EXPECT_EQ(grid.shift, shift);
+      EXPECT_EQ(grid.bricks, glm::ivec3((19 + size - 1) / size, (17 + size - 1) / size, (10 + size - 1) / size));
+      for (int bz = 0; bz < grid.bricks.z; ++bz)
+        for (int by = 0; by < grid.bricks.y; ++by)
+          for (int bx = 0; bx < grid.bricks.x; ++bx) {
+            float lo = 1e9f, hi = -1e9f;
+            for (int k = std::max(0, bz * size - 1); k <= std::min(9, bz * size + size); ++k)
+              for (int j = std::max(0, by * size - 1); j <= std::min(16, by * size + size); ++j)
+                for (int i = std::max(0, bx * size - 1); i <= std::min(18, bx * size + size); ++i) {
+                  const float x = float(v.voxelValue(i, j, k));
+                  if (!std::isfinite(x)) continue;
+                  lo = std::min(lo, x), hi = std::max(hi, x);
+                }
+            glm::vec2 r = grid.range[grid.index({bx, by, bz})];
+            EXPECT_EQ(r.x, lo) << scalarTypeName(type) << ", shift " << shift << ": " << bx << by << bz;
+            EXPECT_EQ(r.y, hi) << scalarTypeName(type) << ", shift " << shift << ": " << bx << by << bz;
+          }
+    }
+  }
 }
 
 TEST(EmptySpace, SkippingDoesNotChangeThePicture) {

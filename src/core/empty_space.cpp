@@ -1,50 +1,78 @@
 #include "core/empty_space.h"
 
+#include "core/error.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
 namespace voxray {
 
-BrickGrid buildBrickGrid(const Volume& volume) {
+BrickGrid buildBrickGrid(const Volume& volume, int shift) {
+  VOXRAY_CHECK(shift >= 1 && shift <= 6);
   BrickGrid grid;
+  grid.shift = shift;
+  const int size = grid.size();
   const glm::ivec3 n(int(volume.dims[0]), int(volume.dims[1]), int(volume.dims[2]));
-  grid.bricks = (n + (kBrickSize - 1)) >> kBrickShift;
+  grid.bricks = (n + (size - 1)) >> shift;
   grid.range.assign(std::size_t(grid.bricks.x) * grid.bricks.y * grid.bricks.z,
                     glm::vec2(std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()));
+  if (grid.range.empty()) return grid;
+  const float infinity = std::numeric_limits<float>::infinity();
+  // A brick's range takes its voxels and a one-voxel apron on every side. It is found axis by
+  // axis, a plane at a time: each row's x windows, then those rows folded into the plane's
+  // (y, x) bricks, then each plane into the bricks whose z window holds it. Each voxel is read
+  // once (1 + 2/size times along x), and the folds run over contiguous arrays of a plane's bricks.
+  const int bx_count = grid.bricks.x, by_count = grid.bricks.y;
+  std::vector<float> row_lo(bx_count), row_hi(bx_count);
+  std::vector<float> plane_lo(std::size_t(by_count) * bx_count), plane_hi(plane_lo.size());
+  // The bricks whose window (the brick and its apron) holds voxel i of an axis of `count` bricks.
+  auto bricksTouching = [&](int i, int count) {
+    int b = i >> shift, lo = b, hi = b;
+    if ((i & (size - 1)) == 0 && b > 0) lo = b - 1;
+    if ((i & (size - 1)) == size - 1 && b + 1 < count) hi = b + 1;
+    return glm::ivec2(lo, hi);
+  };
   visitScalarType(volume.type, [&](auto tag) {
     using T = decltype(tag);
     const T* v = volume.voxels<T>();
-    // Each voxel widens its own brick and, at brick edges, the neighbours whose
-    // one-voxel apron it lies in.
-    auto bricksTouching = [](int i, int count) {
-      int b = i >> kBrickShift, lo = b, hi = b;
-      if ((i & (kBrickSize - 1)) == 0 && b > 0) lo = b - 1;
-      if ((i & (kBrickSize - 1)) == kBrickSize - 1 && b + 1 < count) hi = b + 1;
-      return glm::ivec2(lo, hi);
+    // Row windows [bx * size - 1, bx * size + size] along x. Integers are compared as they are
+    // and converted once per window (the conversion keeps their order); NaN and Inf never show
+    // (DESIGN: skipped), so float windows leave them out.
+    auto rowWindows = [&](const T* row) {
+      for (int bx = 0; bx < bx_count; ++bx) {
+        const int i0 = std::max(0, bx * size - 1), i1 = std::min(n.x, (bx + 1) * size + 1);
+        if constexpr (std::is_floating_point_v<T>) {
+          float lo = infinity, hi = -infinity;
+          for (int i = i0; i < i1; ++i) {
+            const float x = float(row[i]);
+            if (!std::isfinite(x)) continue;
+            lo = std::min(lo, x), hi = std::max(hi, x);
+          }
+          row_lo[bx] = lo, row_hi[bx] = hi;
+        } else {
+          T lo = row[i0], hi = row[i0];
+          for (int i = i0 + 1; i < i1; ++i) lo = std::min(lo, row[i]), hi = std::max(hi, row[i]);
+          row_lo[bx] = float(lo), row_hi[bx] = float(hi);
+        }
+      }
     };
     for (int k = 0; k < n.z; ++k) {
-      glm::ivec2 bz = bricksTouching(k, grid.bricks.z);
+      std::fill(plane_lo.begin(), plane_lo.end(), infinity);
+      std::fill(plane_hi.begin(), plane_hi.end(), -infinity);
       for (int j = 0; j < n.y; ++j) {
-        glm::ivec2 by = bricksTouching(j, grid.bricks.y);
-        const T* row = v + (std::size_t(k) * n.y + j) * n.x;
-        for (int bx = 0; bx < grid.bricks.x; ++bx) {
-          int i0 = std::max(0, bx * kBrickSize - 1), i1 = std::min(n.x, (bx + 1) * kBrickSize + 1);
-          float lo = std::numeric_limits<float>::infinity(), hi = -lo;
-          for (int i = i0; i < i1; ++i) {
-            float x = float(row[i]);
-            if constexpr (std::is_floating_point_v<T>) {
-              if (!std::isfinite(x)) continue;  // NaN and Inf never show (DESIGN: skipped)
-            }
-            lo = std::min(lo, x);
-            hi = std::max(hi, x);
-          }
-          for (int z = bz.x; z <= bz.y; ++z)
-            for (int y = by.x; y <= by.y; ++y) {
-              glm::vec2& r = grid.range[grid.index({bx, y, z})];
-              r = {std::min(r.x, lo), std::max(r.y, hi)};
-            }
+        rowWindows(v + (std::size_t(k) * n.y + j) * n.x);
+        const glm::ivec2 by = bricksTouching(j, by_count);
+        for (int y = by.x; y <= by.y; ++y) {
+          float* lo = &plane_lo[std::size_t(y) * bx_count];
+          float* hi = &plane_hi[std::size_t(y) * bx_count];
+          for (int bx = 0; bx < bx_count; ++bx) lo[bx] = std::min(lo[bx], row_lo[bx]), hi[bx] = std::max(hi[bx], row_hi[bx]);
         }
+      }
+      const glm::ivec2 bz = bricksTouching(k, grid.bricks.z);
+      for (int z = bz.x; z <= bz.y; ++z) {
+        glm::vec2* r = &grid.range[grid.index({0, 0, z})];
+        for (std::size_t b = 0; b < plane_lo.size(); ++b) r[b] = {std::min(r[b].x, plane_lo[b]), std::max(r[b].y, plane_hi[b])};
       }
     }
   });

@@ -15,19 +15,27 @@
 
 namespace voxray {
 
-inline constexpr int kBrickShift = 3;  // bricks of 8^3 voxels
+inline constexpr int kBrickShift = 3;  // bricks of 8^3 voxels (the shader's too)
 inline constexpr int kBrickSize = 1 << kBrickShift;
+// The CPU renderer's MIP and MinIP walk bricks of 4^3 (docs/RENDERING.md, "Empty-space
+// skipping"): their keys, a brick's maximum or minimum, are tighter, so fewer samples are taken
+// (chest MIP 24.8 M -> 15.0 M a 512^2 frame), which pays for twice the bricks to walk; composite
+// and isosurface, which also test a bit per cell (cpu/cell_mask.h), keep 8^3.
+inline constexpr int kExtremeBrickShift = 2;
 
 struct BrickGrid {
-  glm::ivec3 bricks{0};  // ceil(dims / 8)
+  int shift = kBrickShift;  // bricks of 2^shift voxels on a side
+  glm::ivec3 bricks{0};  // ceil(dims / 2^shift)
   // Min and max voxel value of each brick, over the voxels that any sample inside the
   // brick can read: the brick's voxels plus one voxel on every side (trilinear taps
   // and rounding at the brick's edges).
   std::vector<glm::vec2> range;
   std::size_t index(glm::ivec3 b) const { return (std::size_t(b.z) * bricks.y + b.y) * bricks.x + b.x; }
+  int size() const { return 1 << shift; }  // voxels on a side
 };
 
-BrickGrid buildBrickGrid(const Volume& volume);
+// `shift`: bricks of 2^shift voxels on a side (1 to 6).
+BrickGrid buildBrickGrid(const Volume& volume, int shift = kBrickShift);
 
 // 1 where a brick may contribute under `params` (mode, TF, iso value), else 0. Modes
 // that need every sample (MIP, MinIP, average) get all ones.

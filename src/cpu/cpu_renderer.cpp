@@ -27,6 +27,9 @@ namespace voxray {
 
 namespace {
 
+// MIP and MinIP: the modes whose bricks are keyed by their maximum or minimum (extreme_grid_).
+bool extremeMode(const RenderParams& p) { return p.mode.x == kModeMip || p.mode.x == kModeMinip; }
+
 // Denormal floats (a specular power of a small N·H, a tiny step-corrected opacity) cost a
 // microcode assist of ~100 cycles per operation on x86: a third of a shaded composite
 // frame of the brain went there (1380 -> 990 ms, one thread). What they add is far below
@@ -224,7 +227,8 @@ class Marcher {
   // brick holding a position.
   [[gnu::always_inline]] std::size_t brickAt(glm::vec3 pos) const {
     glm::vec3 c = sampler_.clampToCentres(pos);
-    return grid_.index({int(c.x) >> kBrickShift, int(c.y) >> kBrickShift, int(c.z) >> kBrickShift});
+    const int shift = grid_.shift;
+    return grid_.index({int(c.x) >> shift, int(c.y) >> shift, int(c.z) >> shift});
   }
   // The lattice index of the first sample t0 + (k + j)·Δ at or past t (as a float: it may
   // be negative or huge). Every walk below derives its sample indices from this one rule.
@@ -255,7 +259,8 @@ class Marcher {
   [[gnu::always_inline]] DdaStart ddaStart(const IndexRay& ray, glm::vec3 pos) const {
     const float infinity = std::numeric_limits<float>::infinity();
     glm::vec3 c = sampler_.clampToCentres(pos);
-    glm::ivec3 b(int(c.x) >> kBrickShift, int(c.y) >> kBrickShift, int(c.z) >> kBrickShift);
+    const int shift = grid_.shift;
+    glm::ivec3 b(int(c.x) >> shift, int(c.y) >> shift, int(c.z) >> shift);
     DdaStart start;
     const std::ptrdiff_t stride[3] = {1, grid_.bricks.x, std::ptrdiff_t(grid_.bricks.x) * grid_.bricks.y};
     for (int a = 0; a < 3; ++a) {
@@ -266,9 +271,9 @@ class Marcher {
         start.next[a] = start.delta[a] = infinity;
         continue;
       }
-      float boundary = float((d > 0.0f ? b[a] + 1 : b[a]) << kBrickShift);
+      float boundary = float((d > 0.0f ? b[a] + 1 : b[a]) << shift);
       start.next[a] = (boundary - ray.origin[a]) * ray.inverse_direction[a];
-      start.delta[a] = float(kBrickSize) * std::abs(ray.inverse_direction[a]);
+      start.delta[a] = float(grid_.size()) * std::abs(ray.inverse_direction[a]);
     }
     start.index = std::ptrdiff_t(grid_.index(b));
     return start;
@@ -1111,8 +1116,9 @@ void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParam
   tf_step_channels_ = channelMajor(&tf_step_.rgba[0].x, int(tf_step_.rgba.size()));
   occupied_.clear();
   if (params.mode.w != 0) {
-    if (grid_.range.empty()) grid_ = buildBrickGrid(volume_);
-    occupied_ = occupancy(grid_, tf, params);
+    BrickGrid& grid = extremeMode(params) ? extreme_grid_ : grid_;
+    if (grid.range.empty()) grid = buildBrickGrid(volume_, extremeMode(params) ? kExtremeBrickShift : kBrickShift);
+    occupied_ = occupancy(grid, tf, params);
   }
   occupied_keys_.assign(occupied_.begin(), occupied_.end());
   // Within the bricks kept, the cells that can hold a visible value (composite) or one at or
@@ -1126,6 +1132,10 @@ void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParam
   } else {
     cell_mask_ = {};
   }
+}
+
+const BrickGrid& CpuRenderer::skippingGrid(const RenderParams& params) const {
+  return extremeMode(params) ? extreme_grid_ : grid_;
 }
 
 void CpuRenderer::prepareForManyFrames(int threads) {
@@ -1144,7 +1154,7 @@ void CpuRenderer::addFrame(const RenderParams& params, int frame, PixelRect rect
     tbb::task_arena arena(thread_count);
     visitScalarType(volume_.type, [&](auto tag) {
       using T = decltype(tag);
-      Marcher<T> marcher(volume_, params, tf_, tf_step_, tf_step_channels_, visible_cells_, grid_, occupied_, occupied_keys_,
+      Marcher<T> marcher(volume_, params, tf_, tf_step_, tf_step_channels_, visible_cells_, skippingGrid(params), occupied_, occupied_keys_,
                          y_pairs_, cell_mask_);
       parallelFor(arena, tbb::blocked_range2d<int>(rect.y0, rect.y1, kTileSize, rect.x0, rect.x1, kTileSize),
                   [&](const tbb::blocked_range2d<int>& tile) {

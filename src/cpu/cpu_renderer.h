@@ -58,8 +58,13 @@ class CpuRenderer {
   void prepareForManyFrames(int threads = 0);
 
  private:
+  // The brick grid of the current mode (skipping_grid): grid_ for composite, isosurface and
+  // average, extreme_grid_ (kExtremeBrickShift, built at the first MIP or MinIP) for MIP and MinIP.
+  const BrickGrid& skippingGrid(const RenderParams& params) const;
+
   const Volume& volume_;
   BrickGrid grid_;
+  BrickGrid extreme_grid_;
   TransferTable tf_, tf_step_;
   std::vector<float> tf_step_channels_;  // tf_step_ channel by channel, for the composite kernel
   glm::ivec2 visible_cells_{0, -1};  // table cells of tf_step_ that can be visible (composite kernel)
