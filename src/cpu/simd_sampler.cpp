@@ -1001,7 +1001,6 @@ void WalkBricks(const float* HWY_RESTRICT keys, int key_shift, bool negate, Bric
     const auto key = hn::GatherIndex(df, keys, hn::ShiftLeftSame(index, key_shift));
     return negate ? hn::Neg(key) : key;
   };
-  alignas(64) uint8_t pass_bits[8] = {};
   for (int g = 0; g < count; g += lanes) {
     auto tx = hn::Load(df, w.next[0] + g), ty = hn::Load(df, w.next[1] + g), tz = hn::Load(df, w.next[2] + g);
     const auto dx = hn::Load(df, w.delta[0] + g), dy = hn::Load(df, w.delta[1] + g), dz = hn::Load(df, w.delta[2] + g);
@@ -1012,17 +1011,21 @@ void WalkBricks(const float* HWY_RESTRICT keys, int key_shift, bool negate, Bric
     const auto t1 = hn::Load(df, w.t1 + g), bar = hn::Load(df, w.bar + g);
     auto walking = hn::RebindMask(df, hn::Ne(hn::Load(di, w.walking + g), hn::Zero(di)));
     auto slots = hn::Zero(di);  // per lane: the slots filled
-    for (int i = 0; i < lanes; ++i) w.passes[g + i] = 0;
+    // Per lane: bit s of slots 0-31 and of slots 32-63 where slot s's key passes, set in vectors
+    // (one select a step) and joined into w.passes after the last step.
+    auto passes_low = hn::Zero(di), passes_high = hn::Zero(di);
     // Records slot s of the walking lanes: the brick entered at t with key `key`.
     auto record = [&](int s, hn::Vec<decltype(df)> t, hn::Vec<decltype(df)> key) HWY_ATTR {
       hn::Store(t, df, w.t_entry[s] + g);
       hn::Store(key, df, w.key[s] + g);
-      slots = hn::IfThenElse(hn::RebindMask(di, walking), hn::Set(di, s + 1), slots);
-      const auto passing = hn::And(walking, hn::Gt(key, bar));
-      if (hn::AllFalse(df, passing)) return;
-      hn::StoreMaskBits(df, passing, pass_bits);
-      uint32_t bits = uint32_t(pass_bits[0]) | uint32_t(pass_bits[1]) << 8;
-      for (; bits != 0; bits &= bits - 1) w.passes[g + hwy::Num0BitsBelowLS1Bit_Nonzero32(bits)] |= uint64_t(1) << s;
+      const auto walking_i = hn::RebindMask(di, walking);
+      slots = hn::IfThenElse(walking_i, hn::Set(di, s + 1), slots);
+      const auto passing = hn::RebindMask(di, hn::And(walking, hn::Gt(key, bar)));
+      if (s < 32) {
+        passes_low = hn::IfThenElse(passing, hn::Or(passes_low, hn::Set(di, int32_t(uint32_t(1) << s))), passes_low);
+      } else {
+        passes_high = hn::IfThenElse(passing, hn::Or(passes_high, hn::Set(di, int32_t(uint32_t(1) << (s - 32)))), passes_high);
+      }
     };
     int s = 0;
     auto last_t = hn::Load(df, w.entry + g), last_key = keyOf(index);
@@ -1060,6 +1063,9 @@ void WalkBricks(const float* HWY_RESTRICT keys, int key_shift, bool negate, Bric
     hn::Store(last_t, df, w.entry + g);
     hn::Store(hn::IfThenElseZero(hn::RebindMask(di, walking), one), di, w.walking + g);
     hn::Store(slots, di, w.slots + g);
+    alignas(64) int32_t low[hn::MaxLanes(decltype(di)())], high[hn::MaxLanes(decltype(di)())];
+    hn::Store(passes_low, di, low), hn::Store(passes_high, di, high);
+    for (int i = 0; i < lanes; ++i) w.passes[g + i] = uint64_t(uint32_t(low[i])) | uint64_t(uint32_t(high[i])) << 32;
   }
 }
 
