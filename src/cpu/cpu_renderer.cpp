@@ -1107,6 +1107,7 @@ RayInterval primaryRay(const RenderParams& params, int x, int y) {
 
 CpuRenderer::CpuRenderer(const Volume& volume, const BrickGrid* grid) : volume_(volume) {
   if (grid) grid_ = *grid;
+  VOXRAY_CHECK(grid_.shift == kBrickShift);
 }
 
 void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParams& params, int threads) {

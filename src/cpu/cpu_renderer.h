@@ -30,13 +30,14 @@ struct PixelRect {
   int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
 };
 
-// The CPU renderer with its state, as GlRenderer has it: the volume and its brick grid
+// The CPU renderer with its state, as GlRenderer has it: the volume and its brick grids
 // (built once), and the TF with what derives from it. The viewer renders with it frame by
 // frame and tile by tile when the OpenGL at hand is a software one.
 class CpuRenderer {
  public:
   // Keeps a reference to `volume`, which must outlive the renderer. `grid`: the volume's
-  // brick grid when the caller has it (copied), else built here when skipping needs it.
+  // brick grid of kBrickShift when the caller has it (copied), else built here when skipping
+  // needs it.
   explicit CpuRenderer(const Volume& volume, const BrickGrid* grid = nullptr);
   // `tf` is the baked table (uncorrected); the opacity correction for params' step, the
   // occupancy map for params' mode and, for composite and isosurface with 8- and 16-bit
@@ -58,7 +59,7 @@ class CpuRenderer {
   void prepareForManyFrames(int threads = 0);
 
  private:
-  // The brick grid of the current mode (skipping_grid): grid_ for composite, isosurface and
+  // The brick grid that params' mode skips by: grid_ (kBrickShift) for composite, isosurface and
   // average, extreme_grid_ (kExtremeBrickShift, built at the first MIP or MinIP) for MIP and MinIP.
   const BrickGrid& skippingGrid(const RenderParams& params) const;
 
