@@ -21,8 +21,9 @@ BrickGrid buildBrickGrid(const Volume& volume, int shift) {
   const float infinity = std::numeric_limits<float>::infinity();
   // A brick's range takes its voxels and a one-voxel apron on every side. It is found axis by
   // axis, a plane at a time: each row's x windows, then those rows folded into the plane's
-  // (y, x) bricks, then each plane into the bricks whose z window holds it. Each voxel is read
-  // once (1 + 2/size times along x), and the folds run over contiguous arrays of a plane's bricks.
+  // (y, x) bricks, then each plane into the bricks whose z window holds it. A voxel is read
+  // 1 + 2/size times on average (neighbouring x windows share the apron), and the folds run over
+  // contiguous arrays of a plane's bricks.
   const int bx_count = grid.bricks.x, by_count = grid.bricks.y;
   std::vector<float> row_lo(bx_count), row_hi(bx_count);
   std::vector<float> plane_lo(std::size_t(by_count) * bx_count), plane_hi(plane_lo.size());
