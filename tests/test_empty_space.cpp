@@ -8,6 +8,7 @@
 
 #include "core/empty_space.h"
 #include "core/image.h"
+#include "cpu/cpu_renderer.h"
 #include "cpu/simd_sampler.h"
 #include "test_support.h"
 

@@ -17,7 +17,7 @@ BrickGrid buildBrickGrid(const Volume& volume, int shift) {
   grid.bricks = (n + (size - 1)) >> shift;
   grid.range.assign(std::size_t(grid.bricks.x) * grid.bricks.y * grid.bricks.z,
                     glm::vec2(std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()));
-  if (grid.range.empty()) return grid;
+  if (grid.range.empty()) return grid;  // an axis of no voxels: no bricks to fill
   const float infinity = std::numeric_limits<float>::infinity();
   // A brick's range takes its voxels and a one-voxel apron on every side. It is found axis by
   // axis, a plane at a time: each row's x windows, then those rows folded into the plane's

@@ -17,11 +17,6 @@ namespace voxray {
 
 inline constexpr int kBrickShift = 3;  // bricks of 8^3 voxels (the shader's too)
 inline constexpr int kBrickSize = 1 << kBrickShift;
-// The CPU renderer's MIP and MinIP walk bricks of 4^3 (docs/RENDERING.md, "Empty-space
-// skipping"): their keys, a brick's maximum or minimum, are tighter, so fewer samples are taken
-// (chest MIP 24.8 M -> 15.0 M a 512^2 frame), which pays for twice the bricks to walk; composite
-// and isosurface, which also test a bit per cell (cpu/cell_mask.h), keep 8^3.
-inline constexpr int kExtremeBrickShift = 2;
 
 struct BrickGrid {
   int shift = kBrickShift;  // bricks of 2^shift voxels on a side

@@ -1108,6 +1108,7 @@ RayInterval primaryRay(const RenderParams& params, int x, int y) {
 CpuRenderer::CpuRenderer(const Volume& volume, const BrickGrid* grid) : volume_(volume) {
   if (grid) grid_ = *grid;
   VOXRAY_CHECK(grid_.shift == kBrickShift);
+  extreme_grid_.shift = kExtremeBrickShift;  // built, at this shift, at the first MIP or MinIP
 }
 
 void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParams& params, int threads) {
@@ -1117,8 +1118,8 @@ void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParam
   tf_step_channels_ = channelMajor(&tf_step_.rgba[0].x, int(tf_step_.rgba.size()));
   occupied_.clear();
   if (params.mode.w != 0) {
-    BrickGrid& grid = extremeMode(params) ? extreme_grid_ : grid_;
-    if (grid.range.empty()) grid = buildBrickGrid(volume_, extremeMode(params) ? kExtremeBrickShift : kBrickShift);
+    BrickGrid& grid = skippingGrid(params);
+    if (grid.range.empty()) grid = buildBrickGrid(volume_, grid.shift);
     occupied_ = occupancy(grid, tf, params);
   }
   occupied_keys_.assign(occupied_.begin(), occupied_.end());

@@ -30,6 +30,13 @@ struct PixelRect {
   int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
 };
 
+// The CPU renderer's MIP and MinIP walk bricks of 4^3 (docs/RENDERING.md, "Empty-space
+// skipping"): their keys, a brick's maximum or minimum, are tighter, so fewer samples are taken
+// (chest MIP 24.8 M -> 15.0 M a 512^2 frame), which pays for twice the bricks to walk. Composite
+// and isosurface, which also test a bit per cell (cpu/cell_mask.h), and the shader keep
+// kBrickShift.
+inline constexpr int kExtremeBrickShift = 2;
+
 // The CPU renderer with its state, as GlRenderer has it: the volume and its brick grids
 // (built once), and the TF with what derives from it. The viewer renders with it frame by
 // frame and tile by tile when the OpenGL at hand is a software one.
@@ -59,13 +66,16 @@ class CpuRenderer {
   void prepareForManyFrames(int threads = 0);
 
  private:
-  // The brick grid that params' mode skips by: grid_ (kBrickShift) for composite, isosurface and
-  // average, extreme_grid_ (kExtremeBrickShift, built at the first MIP or MinIP) for MIP and MinIP.
+  // The brick grid that params' mode skips by: grid_ for composite, isosurface and average,
+  // extreme_grid_ for MIP and MinIP. Each is built (at its shift) when a mode first needs it.
   const BrickGrid& skippingGrid(const RenderParams& params) const;
+  BrickGrid& skippingGrid(const RenderParams& params) {
+    return const_cast<BrickGrid&>(static_cast<const CpuRenderer&>(*this).skippingGrid(params));
+  }
 
   const Volume& volume_;
-  BrickGrid grid_;
-  BrickGrid extreme_grid_;
+  BrickGrid grid_;          // kBrickShift
+  BrickGrid extreme_grid_;  // kExtremeBrickShift
   TransferTable tf_, tf_step_;
   std::vector<float> tf_step_channels_;  // tf_step_ channel by channel, for the composite kernel
   glm::ivec2 visible_cells_{0, -1};  // table cells of tf_step_ that can be visible (composite kernel)

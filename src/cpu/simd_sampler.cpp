@@ -1018,8 +1018,7 @@ void WalkBricks(const float* HWY_RESTRICT keys, int key_shift, bool negate, Bric
     auto record = [&](int s, hn::Vec<decltype(df)> t, hn::Vec<decltype(df)> key) HWY_ATTR {
       hn::Store(t, df, w.t_entry[s] + g);
       hn::Store(key, df, w.key[s] + g);
-      const auto walking_i = hn::RebindMask(di, walking);
-      slots = hn::IfThenElse(walking_i, hn::Set(di, s + 1), slots);
+      slots = hn::IfThenElse(hn::RebindMask(di, walking), hn::Set(di, s + 1), slots);
       const auto passing = hn::RebindMask(di, hn::And(walking, hn::Gt(key, bar)));
       if (s < 32) {
         passes_low = hn::IfThenElse(passing, hn::Or(passes_low, hn::Set(di, int32_t(uint32_t(1) << s))), passes_low);
