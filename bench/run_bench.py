@@ -47,9 +47,11 @@ def log(message):
     print(f"[{time.monotonic() - START:6.0f} s] {message}", file=sys.stderr, flush=True)
 
 
-def run_json(cmd):
-    """Runs one benchmark process and returns the JSON line it prints last."""
-    out = subprocess.run(cmd, capture_output=True, text=True)
+def run_json(cmd, cpu=None):
+    """Runs one benchmark process (on hardware thread `cpu` alone where given) and returns the
+    JSON line it prints last."""
+    pin = (lambda: os.sched_setaffinity(0, {cpu})) if cpu is not None else None
+    out = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=pin)
     if out.returncode != 0:
         sys.exit(f"run_bench.py: error: {shlex.join(cmd)} failed ({out.returncode}):\n{out.stderr.strip()}")
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -115,6 +117,14 @@ def median_round(outs):
     return pick
 
 
+def one_thread_time(per_cpu):
+    """The one-thread frame time at the mean speed of the hardware threads: the harmonic mean
+    of each thread's own one-thread time. The VM's two cores have run up to ~25 % apart, so a
+    one-thread run on whichever core the OS picks measures the core as much as the code; against
+    this time, N threads that each keep their core busy read N×."""
+    return len(per_cpu) / sum(1.0 / ms for ms in per_cpu)
+
+
 def mode_label(scene_json):
     render = scene_json.get("render", {})
     mode = render.get("mode", "composite")
@@ -156,6 +166,7 @@ def main():
     images.mkdir(parents=True, exist_ok=True)
     cache.mkdir(parents=True, exist_ok=True)
     timing = ["--frames", str(args.frames), "--warmup", str(args.warmup)]
+    cpus = sorted(os.sched_getaffinity(0))  # the one-thread runs go on each of these in turn
 
     rows, gl_strings, vtk_version, warnings, simd_target = [], {}, "?", [], "none"
     for scene_name in args.scenes.split(","):
@@ -189,23 +200,31 @@ def main():
             simd_target = bare.get("simd_target", simd_target)
             for ours, theirs, mapper in PAIRS:
                 mine_png, vtk_png = images / f"{tag}-voxray-{ours}.png", images / f"{tag}-vtk-{theirs}.png"
-                # Rounds alternate voxray and VTK (and, for the CPU, voxray on one thread), so that
-                # each round's ratio compares runs seconds apart on this VM, whose speed drifts.
+                # Rounds alternate voxray and VTK (and, for the CPU, voxray on one thread, on each
+                # hardware thread in turn), so that each round's ratio compares runs seconds apart
+                # on this VM, whose speed drifts.
                 mine_rounds, vtk_rounds, single_rounds = [], [], []
                 for round_index in range(args.rounds):
                     of = f" (round {round_index + 1} of {args.rounds})" if args.rounds > 1 else ""
                     log(f"{tag}: voxray {ours}{of}")
                     mine_rounds.append(run_json([str(voxray_bench), str(scene), "--renderer", ours, "-o",
                                                  str(mine_png)] + size_arg + timing))
-                    if ours == "cpu":
-                        log(f"{tag}: voxray cpu, 1 thread{of}")
-                        single_rounds.append(run_json([str(voxray_bench), str(scene), "--renderer", "cpu",
-                                                       "--threads", "1"] + size_arg + timing))
+                    if ours == "cpu" and len(cpus) > 1:
+                        per_cpu = []
+                        for cpu in cpus:
+                            log(f"{tag}: voxray cpu, 1 thread on cpu {cpu}{of}")
+                            per_cpu.append(run_json([str(voxray_bench), str(scene), "--renderer", "cpu",
+                                                     "--threads", "1"] + size_arg + timing, cpu)["median_ms"])
+                        single_rounds.append(per_cpu)
                     log(f"{tag}: VTK {mapper}{of}")
                     vtk_rounds.append(run_json(XVFB + [str(HERE / "vtk_bench.py"), str(scene), "--mapper", theirs,
                                                        "-o", str(vtk_png)] + size_arg + timing))
                 mine, theirs_out = median_round(mine_rounds), median_round(vtk_rounds)
-                single = median_round(single_rounds) if single_rounds else None
+                # Per hardware thread, and at their mean speed: each the median over the rounds.
+                single = None
+                if single_rounds:
+                    single = {"per_cpu": [float(np.median([r[k] for r in single_rounds])) for k in range(len(cpus))],
+                              "mean_speed": float(np.median([one_thread_time(r) for r in single_rounds]))}
                 ratios = sorted(v["median_ms"] / m["median_ms"] for m, v in zip(mine_rounds, vtk_rounds))
                 if mine.get("gl_renderer"):
                     gl_strings["voxray"] = mine["gl_renderer"]
@@ -247,7 +266,7 @@ def main():
         lines += ["**Partial run**: not the full matrix of `./scripts/bench` (6 scenes, 512² and 1024², 5 frames).", ""]
     lines += [
         "| scene | mode | size | voxray | voxray ms | VTK mapper | VTK ms | VTK / voxray | voxray Msamples/s "
-        "| of bare loop, scalar | of bare loop, SIMD | speed-up 1→N thr | peak RSS MiB voxray / VTK | PSNR dB voxray / VTK |",
+        "| of bare loop, scalar | of bare loop, SIMD | speed-up 1→N thr (per core) | peak RSS MiB voxray / VTK | PSNR dB voxray / VTK |",
         "|---|---|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
@@ -259,7 +278,10 @@ def main():
         def share(key):
             limit = r["bare"].get(key) if r["bare"] else None
             return f"{mine['samples_per_second'] / limit:.0%} of {limit / 1e6:.0f} M" if limit else "—"
-        scaling = f"{r['single']['median_ms'] / mine['median_ms']:.2f}×" if r["single"] else "—"
+        scaling = "—"
+        if r["single"]:
+            per_cpu = " / ".join(f"{ms / mine['median_ms']:.2f}" for ms in r["single"]["per_cpu"])
+            scaling = f"{r['single']['mean_speed'] / mine['median_ms']:.2f}× ({per_cpu})"
         def context_note(out):  # GL: the part of the peak that the EGL context and shaders took
             return f" (context {out['gl_context_mib']:.0f})" if out.get("gl_context_mib") else ""
         lines.append(
@@ -273,6 +295,12 @@ def main():
         "† vtkFixedPointVolumeRayCastMapper has no isosurface blend mode: emulated by compositing with a step "
         "opacity (0 below the iso value, 1 from it on) and the TF colour at the iso value; the ray stops at the first "
         "sample at or above the iso value, without refining the hit.",
+        "",
+        "Speed-up 1→N thr: the one-thread frame time at the hardware threads' mean speed (the harmonic mean "
+        "of one-thread runs pinned to each in turn, each the median of the rounds) over the N-thread time; in "
+        "parentheses, each hardware thread's own one-thread time over the N-thread time. On this VM the cores "
+        "have run up to ~25 % apart, so a one-thread run on one core alone says as much about the core as "
+        "about the code.",
         "",
         "Peak RSS of the GL rows: in parentheses, what creating the EGL context and linking the first "
         "ray-marching program added to voxray's resident memory, before any volume was uploaded (Mesa's "
