@@ -166,7 +166,10 @@ def main():
     images.mkdir(parents=True, exist_ok=True)
     cache.mkdir(parents=True, exist_ok=True)
     timing = ["--frames", str(args.frames), "--warmup", str(args.warmup)]
-    cpus = sorted(os.sched_getaffinity(0))  # the one-thread runs go on each of these in turn
+    # The one-thread runs go on each of these in turn: every hardware thread, or four spread over
+    # them on a bigger machine (one-thread runs of every core would take most of the run there).
+    usable = sorted(os.sched_getaffinity(0))
+    cpus = usable if len(usable) <= 4 else usable[::len(usable) // 4][:4]
 
     rows, gl_strings, vtk_version, warnings, simd_target = [], {}, "?", [], "none"
     for scene_name in args.scenes.split(","):
@@ -209,7 +212,7 @@ def main():
                     log(f"{tag}: voxray {ours}{of}")
                     mine_rounds.append(run_json([str(voxray_bench), str(scene), "--renderer", ours, "-o",
                                                  str(mine_png)] + size_arg + timing))
-                    if ours == "cpu" and len(cpus) > 1:
+                    if ours == "cpu" and len(usable) > 1:
                         per_cpu = []
                         for cpu in cpus:
                             log(f"{tag}: voxray cpu, 1 thread on cpu {cpu}{of}")
@@ -220,11 +223,11 @@ def main():
                     vtk_rounds.append(run_json(XVFB + [str(HERE / "vtk_bench.py"), str(scene), "--mapper", theirs,
                                                        "-o", str(vtk_png)] + size_arg + timing))
                 mine, theirs_out = median_round(mine_rounds), median_round(vtk_rounds)
-                # Per hardware thread, and at their mean speed: each the median over the rounds.
+                # Per hardware thread the median over the rounds, and the time at their mean speed from those.
                 single = None
                 if single_rounds:
-                    single = {"per_cpu": [float(np.median([r[k] for r in single_rounds])) for k in range(len(cpus))],
-                              "mean_speed": float(np.median([one_thread_time(r) for r in single_rounds]))}
+                    per_cpu = [float(np.median([r[k] for r in single_rounds])) for k in range(len(cpus))]
+                    single = {"per_cpu": per_cpu, "mean_speed": one_thread_time(per_cpu)}
                 ratios = sorted(v["median_ms"] / m["median_ms"] for m, v in zip(mine_rounds, vtk_rounds))
                 if mine.get("gl_renderer"):
                     gl_strings["voxray"] = mine["gl_renderer"]
