@@ -25,52 +25,83 @@ namespace voxray {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
-// The words at byte offsets `offset` from `base`, sizeof(Word) bytes a lane, by one plain load
-// a lane into `words`. On the AMD EPYC of docs/RENDERING.md a 16-lane gather is microcoded and
-// takes longer than 16 loads, 16 stores and a vector load.
-template <class Word, class DI>
-HWY_INLINE void LoadLanesPlainly(DI di, const int32_t* base, hn::Vec<DI> offset, Word* HWY_RESTRICT words) {
-  alignas(64) int32_t at[hn::MaxLanes(DI())];
-  hn::Store(offset, di, at);
-  const auto* bytes = reinterpret_cast<const std::uint8_t*>(base);
-  for (size_t lane = 0; lane < hn::Lanes(di); ++lane) std::memcpy(&words[lane], bytes + at[lane], sizeof(Word));
-}
-// The 32-bit words at byte offsets `offset` from `base`, as GatherOffset reads them, by plain loads.
+// A vector's byte offsets, one a lane, kept in memory for reads by plain loads, which then take
+// each lane's offset with one load. (Left to itself GCC moves each lane out of the vector
+// register again for every read where the reads are inlined: an extract and a sign extension a
+// lane, and moves to spare vector registers when it runs out of general ones. The empty asm
+// hides the stored values from it.)
 template <class DI>
-HWY_INLINE hn::Vec<DI> LoadWordsPlainly(DI di, const int32_t* base, hn::Vec<DI> offset) {
+struct LaneOffsets {
+  alignas(64) int32_t at[hn::MaxLanes(DI())];
+  LaneOffsets() = default;  // unset
+  LaneOffsets(DI di, hn::Vec<DI> offset) { Set(di, offset); }
+  void Set(DI di, hn::Vec<DI> offset) {
+    hn::Store(offset, di, at);
+    asm("" : "+m"(at));
+  }
+};
+
+// The words at byte offsets o.at + delta from `base`, sizeof(Word) bytes a lane, by one plain
+// load a lane into `words`. On the AMD EPYC of docs/RENDERING.md a 16-lane gather is microcoded
+// and takes longer than 16 loads, 16 stores and a vector load.
+template <class Word, class DI>
+HWY_INLINE void LoadLanesPlainly(DI di, const int32_t* base, std::intptr_t delta, const LaneOffsets<DI>& o,
+                                 Word* HWY_RESTRICT words) {
+  // The bytes from `delta` on, as an address: o.at + delta lies inside the data, but delta alone
+  // may point before it.
+  const auto* from = reinterpret_cast<const std::uint8_t*>(reinterpret_cast<std::uintptr_t>(base) + delta);
+  for (size_t lane = 0; lane < hn::Lanes(di); ++lane) std::memcpy(&words[lane], from + o.at[lane], sizeof(Word));
+}
+// The 32-bit words at byte offsets o.at + delta from `base`, as GatherOffset reads them, by plain loads.
+template <class DI>
+HWY_INLINE hn::Vec<DI> LoadWordsPlainly(DI di, const int32_t* base, std::intptr_t delta, const LaneOffsets<DI>& o) {
   alignas(64) int32_t words[hn::MaxLanes(DI())];
-  LoadLanesPlainly(di, base, offset, words);
+  LoadLanesPlainly(di, base, delta, o, words);
   return hn::Load(di, words);
 }
 
 // The 32-bit words at byte offsets `offset` and `offset` + 4 from `base`, per lane, by 64-bit
-// gathers (one for each half of the lanes) or by plain 8-byte loads. A gather's cost goes by the
-// lanes it loads (on the AMD EPYC of docs/RENDERING.md a 16-lane 32-bit gather from L1 takes
-// 8.5 ns, an 8-lane 64-bit one 5.4 ns), so two adjacent words cost two thirds of what two
-// 32-bit gathers do.
-template <class DI>
-HWY_INLINE void WordPairs(DI di, const int32_t* base, hn::Vec<DI> offset, bool plainly, hn::Vec<DI>& first, hn::Vec<DI>& second) {
+// gathers (one for each half of the lanes). A gather's cost goes by the lanes it loads (on the
+// AMD EPYC of docs/RENDERING.md a 16-lane 32-bit gather from L1 takes 8.5 ns, an 8-lane 64-bit
+// one 5.4 ns), so two adjacent words cost two thirds of what two 32-bit gathers do.
+// WordPairsPlainly: the same words at o.at + delta and o.at + delta + 4, by plain 8-byte loads.
 #if HWY_TARGET == HWY_SCALAR
-  const auto next = hn::Add(offset, hn::Set(di, 4));
-  first = plainly ? LoadWordsPlainly(di, base, offset) : hn::GatherOffset(di, base, offset);
-  second = plainly ? LoadWordsPlainly(di, base, next) : hn::GatherOffset(di, base, next);
-#else
-  const hn::Repartition<int64_t, DI> d64;
-  hn::Vec<DI> lower, upper;  // the 64-bit pairs of the lower and the upper half of the lanes
-  if (plainly) {
-    alignas(64) int64_t pairs[hn::MaxLanes(DI())];
-    LoadLanesPlainly(di, base, offset, pairs);
-    lower = hn::BitCast(di, hn::Load(d64, pairs)), upper = hn::BitCast(di, hn::Load(d64, pairs + hn::Lanes(d64)));
-  } else {
-    const hn::Half<DI> dh;
-    const auto* words = reinterpret_cast<const int64_t*>(base);
-    lower = hn::BitCast(di, hn::GatherOffset(d64, words, hn::PromoteTo(d64, hn::LowerHalf(dh, offset))));
-    upper = hn::BitCast(di, hn::GatherOffset(d64, words, hn::PromoteTo(d64, hn::UpperHalf(dh, offset))));
-  }
-  first = hn::ConcatEven(di, upper, lower);  // the low word of each 64-bit lane, in lane order
-  second = hn::ConcatOdd(di, upper, lower);
-#endif
+template <class DI>
+HWY_INLINE void WordPairs(DI di, const int32_t* base, hn::Vec<DI> offset, hn::Vec<DI>& first, hn::Vec<DI>& second) {
+  first = hn::GatherOffset(di, base, offset);
+  second = hn::GatherOffset(di, base, hn::Add(offset, hn::Set(di, 4)));
 }
+template <class DI>
+HWY_INLINE void WordPairsPlainly(DI di, const int32_t* base, std::intptr_t delta, const LaneOffsets<DI>& o,
+                                 hn::Vec<DI>& first, hn::Vec<DI>& second) {
+  first = LoadWordsPlainly(di, base, delta, o);
+  second = LoadWordsPlainly(di, base, delta + 4, o);
+}
+#else
+// The low and the high words of the 64-bit pairs of the lower and the upper half of the lanes,
+// in lane order.
+template <class DI>
+HWY_INLINE void SplitWordPairs(DI di, hn::Vec<DI> lower, hn::Vec<DI> upper, hn::Vec<DI>& first, hn::Vec<DI>& second) {
+  first = hn::ConcatEven(di, upper, lower);
+  second = hn::ConcatOdd(di, upper, lower);
+}
+template <class DI>
+HWY_INLINE void WordPairs(DI di, const int32_t* base, hn::Vec<DI> offset, hn::Vec<DI>& first, hn::Vec<DI>& second) {
+  const hn::Repartition<int64_t, DI> d64;
+  const hn::Half<DI> dh;
+  const auto* words = reinterpret_cast<const int64_t*>(base);
+  SplitWordPairs(di, hn::BitCast(di, hn::GatherOffset(d64, words, hn::PromoteTo(d64, hn::LowerHalf(dh, offset)))),
+                 hn::BitCast(di, hn::GatherOffset(d64, words, hn::PromoteTo(d64, hn::UpperHalf(dh, offset)))), first, second);
+}
+template <class DI>
+HWY_INLINE void WordPairsPlainly(DI di, const int32_t* base, std::intptr_t delta, const LaneOffsets<DI>& o,
+                                 hn::Vec<DI>& first, hn::Vec<DI>& second) {
+  const hn::Repartition<int64_t, DI> d64;
+  alignas(64) int64_t pairs[hn::MaxLanes(DI())];
+  LoadLanesPlainly(di, base, delta, o, pairs);
+  SplitWordPairs(di, hn::BitCast(di, hn::Load(d64, pairs)), hn::BitCast(di, hn::Load(d64, pairs + hn::Lanes(d64))), first, second);
+}
+#endif
 
 // The TF's entries `cell` and `cell` + 1 of all four channels per lane, from the table entry by
 // entry (RGBA), by one 32-byte load a lane and an 8 x 8 transpose in each half of the lanes:
@@ -87,11 +118,12 @@ template <class DF>
 HWY_INLINE void TfEntriesPlainly(DF, const float* rgba, hn::Vec<hn::RebindToSigned<DF>> cell, hn::Vec<DF> entries[8]) {
   static_assert(hn::MaxLanes(DF()) == 16, "an AVX-512 vector of floats");
   const hn::RebindToSigned<DF> di;
-  alignas(64) int32_t at[16];
-  hn::Store(cell, di, at);
+  const LaneOffsets<decltype(di)> entry(di, hn::ShiftLeft<4>(cell));  // the entries' byte offsets
+  const auto* bytes = reinterpret_cast<const std::uint8_t*>(rgba);
+  auto entryPair = [&](int l) HWY_ATTR { return _mm256_loadu_ps(reinterpret_cast<const float*>(bytes + entry.at[l])); };
   __m512 row[8];  // row l: lane l's two entries in the low half, lane l + 8's in the high half
   for (int l = 0; l < 8; ++l)
-    row[l] = _mm512_insertf32x8(_mm512_zextps256_ps512(_mm256_loadu_ps(rgba + 4 * at[l])), _mm256_loadu_ps(rgba + 4 * at[l + 8]), 1);
+    row[l] = _mm512_insertf32x8(_mm512_zextps256_ps512(entryPair(l)), entryPair(l + 8), 1);
   __m512 pairs[8], quads[8];
   for (int k = 0; k < 4; ++k) {
     pairs[2 * k] = _mm512_unpacklo_ps(row[2 * k], row[2 * k + 1]);
@@ -120,8 +152,10 @@ HWY_INLINE void TfEntriesPlainly(DF, const float*, hn::Vec<hn::RebindToSigned<DF
 // The volume as broadcast vectors, and its reads, for voxels of type kType (u8, u16, i16 or
 // f32: a compile-time choice, so that no read branches on the type). Gathers have 32-bit
 // lanes; 8- and 16-bit voxels come from 32-bit words that lie inside the data (shifted per
-// lane), so no read ever leaves the volume.
-template <class DF, ScalarType kType>
+// lane), so no read ever leaves the volume. kMayLoadPlainly: whether this kernel may read the
+// y-pair copy by plain loads where the volume asks for it (the isosurface kernels keep the
+// gathers: see their callers); a compile-time choice, so that their loops carry no plain path.
+template <class DF, ScalarType kType, bool kMayLoadPlainly = true>
 struct Lattice {
   using VF = hn::Vec<DF>;
   using DI = hn::RebindToSigned<DF>;
@@ -138,19 +172,18 @@ struct Lattice {
   const int32_t* y_pair_base;  // 8-bit voxels: the y-pair copy (SimdVolume::y_pairs), or null
   bool y_pairs;
   bool plain_loads;  // the copy's words by plain loads (SimdVolume::plain_loads)
+  bool LoadsPlainly() const { return kMayLoadPlainly && plain_loads; }
   VF max_x, max_y, max_z;
   VI lo_x, lo_y, lo_z, bytes, ox, oy, oz, last_word;  // ox, oy, oz: byte offsets of the upper neighbours
 
-  // `may_load_plainly`: whether this kernel may read the y-pair copy by plain loads where the
-  // volume asks for it (the isosurface kernels keep the gathers: see their callers).
-  explicit Lattice(const SimdVolume& volume, bool may_load_plainly = true)
+  explicit Lattice(const SimdVolume& volume)
       : v(volume),
         base(reinterpret_cast<const int32_t*>(volume.data)),
         pairs(volume.dx == 1 && size < 4),
         rows(volume.max[0] >= 3.0f && volume.max[1] >= 3.0f && volume.max[2] >= 3.0f),
         y_pair_base(reinterpret_cast<const int32_t*>(volume.y_pairs)),
         y_pairs(kType == ScalarType::u8 && volume.y_pairs != nullptr),
-        plain_loads(y_pairs && volume.plain_loads && may_load_plainly),
+        plain_loads(kMayLoadPlainly && y_pairs && volume.plain_loads),
         max_x(hn::Set(df, volume.max[0])), max_y(hn::Set(df, volume.max[1])), max_z(hn::Set(df, volume.max[2])),
         lo_x(hn::Set(di, volume.lower_max[0])), lo_y(hn::Set(di, volume.lower_max[1])), lo_z(hn::Set(di, volume.lower_max[2])),
         bytes(hn::Set(di, size)),
@@ -208,16 +241,30 @@ struct Lattice {
   }
   // 8-bit voxels with the y-pair copy: the word at voxel offset `offset`, which holds voxels
   // (x, y), (x, y + 1), (x + 1, y), (x + 1, y + 1) of its plane in bytes 0-3, and one of them.
+  // By gathers; PairWordAt reads the same word by plain loads.
   hn::Vec<DU> PairWord(VI offset) const {
-    const auto bytes = hn::ShiftLeft<1>(offset);
-    if (plain_loads) return hn::BitCast(du, LoadWordsPlainly(di, y_pair_base, bytes));
-    return hn::BitCast(du, hn::GatherOffset(di, y_pair_base, bytes));
+    return hn::BitCast(du, hn::GatherOffset(di, y_pair_base, hn::ShiftLeft<1>(offset)));
   }
   // The pair words at voxel offsets `offset` and `offset` + 2 (adjacent in the copy), together:
-  // one 8-byte read a lane, by plain loads where the volume asks for them.
+  // one 8-byte read a lane, by gathers (PairWordsTwoApartAt: by plain loads).
   void PairWordsTwoApart(VI offset, hn::Vec<DU>& first, hn::Vec<DU>& second) const {
     VI a, b;
-    WordPairs(di, y_pair_base, hn::ShiftLeft<1>(offset), plain_loads, a, b);
+    WordPairs(di, y_pair_base, hn::ShiftLeft<1>(offset), a, b);
+    first = hn::BitCast(du, a), second = hn::BitCast(du, b);
+  }
+  // With plain loads (LoadsPlainly()): a vector's voxel offsets as byte offsets into the y-pair
+  // copy, stored once, so that every read of the vector's cells (the value's two words, the
+  // gradient's six) takes its lane's offset with one load and adds a constant. Paired rounds
+  // against extracting the offsets again for each read: docs/RENDERING.md.
+  using CopyOffsets = LaneOffsets<DI>;
+  void SetCopyOffsets(CopyOffsets& o, VI voxel_offset) const { o.Set(di, hn::ShiftLeft<1>(voxel_offset)); }
+  // PairWord and PairWordsTwoApart at voxel offset o + `delta` (delta a number of voxels).
+  hn::Vec<DU> PairWordAt(const CopyOffsets& o, int32_t delta) const {
+    return hn::BitCast(du, LoadWordsPlainly(di, y_pair_base, std::intptr_t(2) * delta, o));
+  }
+  void PairWordsTwoApartAt(const CopyOffsets& o, int32_t delta, hn::Vec<DU>& first, hn::Vec<DU>& second) const {
+    VI a, b;
+    WordPairsPlainly(di, y_pair_base, std::intptr_t(2) * delta, o, a, b);
     first = hn::BitCast(du, a), second = hn::BitCast(du, b);
   }
   // Byte `byte` of each word by one byte shuffle (the other three bytes zero) rather than a
@@ -284,7 +331,14 @@ struct Lattice {
     const auto fx = cell.fx, fy = cell.fy, fz = cell.fz;
     const auto b = cell.b;
     if (y_pairs) {  // the cell's two faces, one word each
-      const auto face0 = PairWord(b), face1 = PairWord(hn::Add(b, oz));
+      hn::Vec<DU> face0, face1;
+      if (LoadsPlainly()) {
+        CopyOffsets o;
+        SetCopyOffsets(o, b);
+        face0 = PairWordAt(o, 0), face1 = PairWordAt(o, v.dz);
+      } else {
+        face0 = PairWord(b), face1 = PairWord(hn::Add(b, oz));
+      }
       return Lerp(Lerp(PairRow(face0, 0, fx), PairRow(face0, 1, fx), fy), Lerp(PairRow(face1, 0, fx), PairRow(face1, 1, fx), fy), fz);
     }
     VF a, c;
@@ -314,6 +368,7 @@ struct Lattice {
     VF r[2][2], gx[2][2];      // [y][z]: values along x at fx, and the x differences
     // With the y-pair copy, rows y - 1 and y + 2 of both planes (at fx), read with the cell's rows.
     VF y_before[2], y_after[2];
+    CopyOffsets copy;  // with plain loads of the y-pair copy: the lanes' offsets of voxel (i, j, k)
   };
   CellRows FetchCellRows(VF px, VF py, VF pz) const {
     const auto one = hn::Set(df, 1.0f);
@@ -332,6 +387,7 @@ struct Lattice {
       cell.gx[y][z] = Lerp(hn::Sub(a[2], a[0]), hn::Sub(a[3], a[1]), cell.fx);
     };
     VF a[4];
+    if (LoadsPlainly()) SetCopyOffsets(cell.copy, cell.b);
     for (int z = 0; z < 2; ++z) {
       auto plane = z ? hn::Add(cell.b, z1) : cell.b;
       if (y_pairs) {
@@ -339,8 +395,14 @@ struct Lattice {
         // (two words from (x-1, y+1)): the cell's two rows and the ones beside them in y.
         hn::Vec<DU> below_left, below_right, above_left, above_right;
         const auto corner = hn::Sub(plane, bytes);
-        PairWordsTwoApart(hn::Sub(corner, y1), below_left, below_right);
-        PairWordsTwoApart(hn::Add(corner, y1), above_left, above_right);
+        if (LoadsPlainly()) {
+          const int32_t plane_delta = z ? v.dz : 0;
+          PairWordsTwoApartAt(cell.copy, plane_delta - 1 - v.dy, below_left, below_right);
+          PairWordsTwoApartAt(cell.copy, plane_delta - 1 + v.dy, above_left, above_right);
+        } else {
+          PairWordsTwoApart(hn::Sub(corner, y1), below_left, below_right);
+          PairWordsTwoApart(hn::Add(corner, y1), above_left, above_right);
+        }
         a[0] = PairByte(below_left, 1), a[1] = PairByte(below_left, 3), a[2] = PairByte(below_right, 1), a[3] = PairByte(below_right, 3);
         keepRow(0, z, a);
         a[0] = PairByte(above_left, 0), a[1] = PairByte(above_left, 2), a[2] = PairByte(above_right, 0), a[3] = PairByte(above_right, 2);
@@ -372,7 +434,8 @@ struct Lattice {
     VF y_before[2], y_after[2], z_before[2], z_after[2];
     if (y_pairs) {  // rows y - 1 and y + 2 came with the cell's rows; both rows of planes z - 1 and z + 2 in one word
       for (int z = 0; z < 2; ++z) y_before[z] = c.y_before[z], y_after[z] = c.y_after[z];
-      const auto below = PairWord(hn::Sub(c.b, z1)), above = PairWord(hn::Add(c.b, z2));
+      const auto below = LoadsPlainly() ? PairWordAt(c.copy, -v.dz) : PairWord(hn::Sub(c.b, z1));
+      const auto above = LoadsPlainly() ? PairWordAt(c.copy, 2 * v.dz) : PairWord(hn::Add(c.b, z2));
       for (int y = 0; y < 2; ++y) z_before[y] = PairRow(below, y, c.fx), z_after[y] = PairRow(above, y, c.fx);
     } else {
       for (int z = 0; z < 2; ++z) {
@@ -449,7 +512,7 @@ void BisectCrossingsOf(const SimdVolume& v, const RayBatch& rays, int count, con
                        const float* HWY_RESTRICT t_above, float iso, int steps, float* HWY_RESTRICT t_hit) {
   const hn::ScalableTag<float> df;
   const int lanes = int(hn::Lanes(df));
-  const Lattice<decltype(df), kType> lattice(v, false);  // gathers, as the search (FirstAtOrAboveOf)
+  const Lattice<decltype(df), kType, false> lattice(v);  // gathers, as the search (FirstAtOrAboveOf)
   const auto half = hn::Set(df, 0.5f), level = hn::Set(df, iso);
   for (int i = 0; i < count; i += lanes) {
     const auto ox = hn::LoadU(df, rays.origin_x + i), oy = hn::LoadU(df, rays.origin_y + i), oz = hn::LoadU(df, rays.origin_z + i);
@@ -473,7 +536,7 @@ void SamplePointsOf(const SimdVolume& v, const float* HWY_RESTRICT x, const floa
                     const float* HWY_RESTRICT z, int count, float* HWY_RESTRICT out) {
   const hn::ScalableTag<float> df;
   const int lanes = int(hn::Lanes(df));
-  const Lattice<decltype(df), kType> lattice(v, false);  // gathers, as the search (FirstAtOrAboveOf)
+  const Lattice<decltype(df), kType, false> lattice(v);  // gathers, as the search (FirstAtOrAboveOf)
   for (int i = 0; i < count; i += lanes)
     hn::StoreU(lattice.Trilinear(hn::LoadU(df, x + i), hn::LoadU(df, y + i), hn::LoadU(df, z + i)), df, out + i);
 }
@@ -524,7 +587,7 @@ int FirstAtOrAboveOf(const SimdVolume& v, const float* origin, const float* dire
   const hn::ScalableTag<float> df;
   const int lanes = int(hn::Lanes(df));
   // Gathers: with plain loads the chest isosurface read 1.026/1.026/1.033 (paired rounds, B/A).
-  const Lattice<decltype(df), kType> lattice(v, false);
+  const Lattice<decltype(df), kType, false> lattice(v);
   const RaySamples<decltype(df)> ray(df, origin, direction, t0, j, step);
   const auto at_least = hn::Set(df, level);
   for (int i = 0; i < count; i += lanes) {
@@ -758,7 +821,7 @@ void CompositeRaysOf(const SimdVolume& v, const SimdComposite& s, float step, fl
     const auto entry_bytes = hn::ShiftLeft<2>(cell);  // entries `cell` and `cell` + 1 of a channel
     auto tf = [&](int ch) {
       hn::Vec<decltype(di)> first_entry, second_entry;
-      WordPairs(di, reinterpret_cast<const int32_t*>(s.tf_channels + ch * s.tf_size), entry_bytes, false, first_entry, second_entry);
+      WordPairs(di, reinterpret_cast<const int32_t*>(s.tf_channels + ch * s.tf_size), entry_bytes, first_entry, second_entry);
       const auto e0 = hn::BitCast(df, first_entry), e1 = hn::BitCast(df, second_entry);
       return hn::Add(e0, hn::Mul(hn::Sub(e1, e0), f));
     };
