@@ -171,8 +171,8 @@ struct Lattice {
   bool rows;      // every axis has >= 4 voxels: the 12-row gradient can be used
   const int32_t* y_pair_base;  // 8-bit voxels: the y-pair copy (SimdVolume::y_pairs), or null
   bool y_pairs;
-  bool plain_loads;  // the copy's words by plain loads (SimdVolume::plain_loads)
-  bool LoadsPlainly() const { return kMayLoadPlainly && plain_loads; }
+  bool plain_loads;  // the volume asks for the copy's words by plain loads (SimdVolume::plain_loads)
+  bool LoadsPlainly() const { return kMayLoadPlainly && plain_loads; }  // and this kernel may
   VF max_x, max_y, max_z;
   VI lo_x, lo_y, lo_z, bytes, ox, oy, oz, last_word;  // ox, oy, oz: byte offsets of the upper neighbours
 
@@ -183,7 +183,7 @@ struct Lattice {
         rows(volume.max[0] >= 3.0f && volume.max[1] >= 3.0f && volume.max[2] >= 3.0f),
         y_pair_base(reinterpret_cast<const int32_t*>(volume.y_pairs)),
         y_pairs(kType == ScalarType::u8 && volume.y_pairs != nullptr),
-        plain_loads(kMayLoadPlainly && y_pairs && volume.plain_loads),
+        plain_loads(y_pairs && volume.plain_loads),
         max_x(hn::Set(df, volume.max[0])), max_y(hn::Set(df, volume.max[1])), max_z(hn::Set(df, volume.max[2])),
         lo_x(hn::Set(di, volume.lower_max[0])), lo_y(hn::Set(di, volume.lower_max[1])), lo_z(hn::Set(di, volume.lower_max[2])),
         bytes(hn::Set(di, size)),
@@ -239,32 +239,31 @@ struct Lattice {
       second = High16(hn::BitCast(di, word));
     }
   }
-  // 8-bit voxels with the y-pair copy: the word at voxel offset `offset`, which holds voxels
-  // (x, y), (x, y + 1), (x + 1, y), (x + 1, y + 1) of its plane in bytes 0-3, and one of them.
-  // By gathers; PairWordAt reads the same word by plain loads.
-  hn::Vec<DU> PairWord(VI offset) const {
-    return hn::BitCast(du, hn::GatherOffset(di, y_pair_base, hn::ShiftLeft<1>(offset)));
-  }
-  // The pair words at voxel offsets `offset` and `offset` + 2 (adjacent in the copy), together:
-  // one 8-byte read a lane, by gathers (PairWordsTwoApartAt: by plain loads).
-  void PairWordsTwoApart(VI offset, hn::Vec<DU>& first, hn::Vec<DU>& second) const {
-    VI a, b;
-    WordPairs(di, y_pair_base, hn::ShiftLeft<1>(offset), a, b);
-    first = hn::BitCast(du, a), second = hn::BitCast(du, b);
-  }
-  // With plain loads (LoadsPlainly()): a vector's voxel offsets as byte offsets into the y-pair
-  // copy, stored once, so that every read of the vector's cells (the value's two words, the
-  // gradient's six) takes its lane's offset with one load and adds a constant. Paired rounds
-  // against extracting the offsets again for each read: docs/RENDERING.md.
+  // 8-bit voxels with the y-pair copy: reads at voxel offset corner + `delta` (delta a number of
+  // voxels, the same for every lane), by gathers, or where LoadsPlainly() by plain loads from
+  // `at`, the corners' byte offsets stored once per vector (SetCopyOffsets), so that each of a
+  // vector's reads (the value's two words, the gradient's six) takes its lane's offset with one
+  // load and adds a constant (paired rounds against extracting the offsets again for each read:
+  // docs/RENDERING.md).
   using CopyOffsets = LaneOffsets<DI>;
-  void SetCopyOffsets(CopyOffsets& o, VI voxel_offset) const { o.Set(di, hn::ShiftLeft<1>(voxel_offset)); }
-  // PairWord and PairWordsTwoApart at voxel offset o + `delta` (delta a number of voxels).
-  hn::Vec<DU> PairWordAt(const CopyOffsets& o, int32_t delta) const {
-    return hn::BitCast(du, LoadWordsPlainly(di, y_pair_base, std::intptr_t(2) * delta, o));
+  void SetCopyOffsets(CopyOffsets& at, VI corner) const {
+    if (LoadsPlainly()) at.Set(di, hn::ShiftLeft<1>(corner));
   }
-  void PairWordsTwoApartAt(const CopyOffsets& o, int32_t delta, hn::Vec<DU>& first, hn::Vec<DU>& second) const {
+  // The word that holds voxels (x, y), (x, y + 1), (x + 1, y), (x + 1, y + 1) of its plane in
+  // bytes 0-3, and one of them.
+  hn::Vec<DU> CopyWord(VI corner, const CopyOffsets& at, int32_t delta) const {
+    if (LoadsPlainly()) return hn::BitCast(du, LoadWordsPlainly(di, y_pair_base, std::intptr_t(2) * delta, at));
+    return hn::BitCast(du, hn::GatherOffset(di, y_pair_base, hn::ShiftLeft<1>(hn::Add(corner, hn::Set(di, delta)))));
+  }
+  // The words at corner + delta and corner + delta + 2 (adjacent in the copy), together: one
+  // 8-byte read a lane.
+  void CopyWordsTwoApart(VI corner, const CopyOffsets& at, int32_t delta, hn::Vec<DU>& first, hn::Vec<DU>& second) const {
     VI a, b;
-    WordPairsPlainly(di, y_pair_base, std::intptr_t(2) * delta, o, a, b);
+    if (LoadsPlainly()) {
+      WordPairsPlainly(di, y_pair_base, std::intptr_t(2) * delta, at, a, b);
+    } else {
+      WordPairs(di, y_pair_base, hn::ShiftLeft<1>(hn::Add(corner, hn::Set(di, delta))), a, b);
+    }
     first = hn::BitCast(du, a), second = hn::BitCast(du, b);
   }
   // Byte `byte` of each word by one byte shuffle (the other three bytes zero) rather than a
@@ -331,14 +330,9 @@ struct Lattice {
     const auto fx = cell.fx, fy = cell.fy, fz = cell.fz;
     const auto b = cell.b;
     if (y_pairs) {  // the cell's two faces, one word each
-      hn::Vec<DU> face0, face1;
-      if (LoadsPlainly()) {
-        CopyOffsets o;
-        SetCopyOffsets(o, b);
-        face0 = PairWordAt(o, 0), face1 = PairWordAt(o, v.dz);
-      } else {
-        face0 = PairWord(b), face1 = PairWord(hn::Add(b, oz));
-      }
+      CopyOffsets at;
+      SetCopyOffsets(at, b);
+      const auto face0 = CopyWord(b, at, 0), face1 = CopyWord(b, at, v.dz);
       return Lerp(Lerp(PairRow(face0, 0, fx), PairRow(face0, 1, fx), fy), Lerp(PairRow(face1, 0, fx), PairRow(face1, 1, fx), fy), fz);
     }
     VF a, c;
@@ -368,7 +362,7 @@ struct Lattice {
     VF r[2][2], gx[2][2];      // [y][z]: values along x at fx, and the x differences
     // With the y-pair copy, rows y - 1 and y + 2 of both planes (at fx), read with the cell's rows.
     VF y_before[2], y_after[2];
-    CopyOffsets copy;  // with plain loads of the y-pair copy: the lanes' offsets of voxel (i, j, k)
+    CopyOffsets copy;  // with the y-pair copy: its reads' offsets of voxel (i, j, k) (SetCopyOffsets)
   };
   CellRows FetchCellRows(VF px, VF py, VF pz) const {
     const auto one = hn::Set(df, 1.0f);
@@ -387,22 +381,15 @@ struct Lattice {
       cell.gx[y][z] = Lerp(hn::Sub(a[2], a[0]), hn::Sub(a[3], a[1]), cell.fx);
     };
     VF a[4];
-    if (LoadsPlainly()) SetCopyOffsets(cell.copy, cell.b);
+    if (y_pairs) SetCopyOffsets(cell.copy, cell.b);
     for (int z = 0; z < 2; ++z) {
-      auto plane = z ? hn::Add(cell.b, z1) : cell.b;
       if (y_pairs) {
         // x-1 .. x+2 of rows y - 1 and y (two words from (x-1, y-1)), and of rows y + 1 and y + 2
         // (two words from (x-1, y+1)): the cell's two rows and the ones beside them in y.
         hn::Vec<DU> below_left, below_right, above_left, above_right;
-        const auto corner = hn::Sub(plane, bytes);
-        if (LoadsPlainly()) {
-          const int32_t plane_delta = z ? v.dz : 0;
-          PairWordsTwoApartAt(cell.copy, plane_delta - 1 - v.dy, below_left, below_right);
-          PairWordsTwoApartAt(cell.copy, plane_delta - 1 + v.dy, above_left, above_right);
-        } else {
-          PairWordsTwoApart(hn::Sub(corner, y1), below_left, below_right);
-          PairWordsTwoApart(hn::Add(corner, y1), above_left, above_right);
-        }
+        const int32_t corner = (z ? v.dz : 0) - 1;  // (x - 1, y) of the plane, from the cell's (i, j, k)
+        CopyWordsTwoApart(cell.b, cell.copy, corner - v.dy, below_left, below_right);
+        CopyWordsTwoApart(cell.b, cell.copy, corner + v.dy, above_left, above_right);
         a[0] = PairByte(below_left, 1), a[1] = PairByte(below_left, 3), a[2] = PairByte(below_right, 1), a[3] = PairByte(below_right, 3);
         keepRow(0, z, a);
         a[0] = PairByte(above_left, 0), a[1] = PairByte(above_left, 2), a[2] = PairByte(above_right, 0), a[3] = PairByte(above_right, 2);
@@ -410,6 +397,7 @@ struct Lattice {
         cell.y_before[z] = Lerp(PairByte(below_left, 2), PairByte(below_right, 0), cell.fx);
         cell.y_after[z] = Lerp(PairByte(above_left, 3), PairByte(above_right, 1), cell.fx);
       } else {
+        const auto plane = z ? hn::Add(cell.b, z1) : cell.b;
         for (int y = 0; y < 2; ++y) {
           FetchRow4(hn::Sub(y ? hn::Add(plane, y1) : plane, bytes), a);
           keepRow(y, z, a);
@@ -434,8 +422,7 @@ struct Lattice {
     VF y_before[2], y_after[2], z_before[2], z_after[2];
     if (y_pairs) {  // rows y - 1 and y + 2 came with the cell's rows; both rows of planes z - 1 and z + 2 in one word
       for (int z = 0; z < 2; ++z) y_before[z] = c.y_before[z], y_after[z] = c.y_after[z];
-      const auto below = LoadsPlainly() ? PairWordAt(c.copy, -v.dz) : PairWord(hn::Sub(c.b, z1));
-      const auto above = LoadsPlainly() ? PairWordAt(c.copy, 2 * v.dz) : PairWord(hn::Add(c.b, z2));
+      const auto below = CopyWord(c.b, c.copy, -v.dz), above = CopyWord(c.b, c.copy, 2 * v.dz);
       for (int y = 0; y < 2; ++y) z_before[y] = PairRow(below, y, c.fx), z_after[y] = PairRow(above, y, c.fx);
     } else {
       for (int z = 0; z < 2; ++z) {
