@@ -694,7 +694,7 @@ void cellMaskChangesNoKernelResult(std::array<std::int64_t, 3> dims, double ampl
   std::mt19937 rng(11);
   std::uniform_real_distribution<float> pos(-1.0f, float(std::max({dims[0], dims[1], dims[2]})) + 1.0f);
   std::uniform_real_distribution<float> dir(-1.0f, 1.0f);
-  int skipped_rays = 0, hits = 0;
+  int skipped_rays = 0, stopped_rays = 0, hits = 0;
   for (const SimdVolume& sv : {makeSimdVolume(v), makeSimdVolume(v, &pairs)})
     for (int ray = 0; ray < 400; ++ray) {
       float o[3] = {pos(rng), pos(rng), pos(rng)}, d[3] = {dir(rng), dir(rng), dir(rng)};
@@ -703,7 +703,7 @@ void cellMaskChangesNoKernelResult(std::array<std::int64_t, 3> dims, double ampl
       const int at = firstAtOrAbove(sv, o, d, t0, j, step, first, count, level);
       ASSERT_EQ(firstAtOrAbove(sv, o, d, t0, j, step, first, count, level, mask.data()), at) << "ray " << ray;
       hits += at < count;
-      float color[2][3] = {{0, 0, 0}, {0, 0, 0}}, transmittance[2] = {1.0f, 1.0f};
+      float color[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}}, transmittance[3] = {1.0f, 1.0f, 1.0f};
       terms.cell_mask = nullptr;
       const int used0 = compositeRun(sv, terms, o, d, o, d, t0, j, step, first, count, 0.05f, color[0], &transmittance[0]);
       terms.cell_mask = mask.data();
@@ -711,10 +711,20 @@ void cellMaskChangesNoKernelResult(std::array<std::int64_t, 3> dims, double ampl
       ASSERT_EQ(used0, used1) << "ray " << ray;
       ASSERT_EQ(transmittance[0], transmittance[1]) << "ray " << ray;
       for (int c = 0; c < 3; ++c) ASSERT_EQ(color[0][c], color[1][c]) << "ray " << ray << " channel " << c;
+      // Compacting: the vectors hold only the samples in the mask, in order. The same samples
+      // are used; the products and sums group them into other lanes, a rounding apart.
+      terms.compact = true;
+      const int used2 = compositeRun(sv, terms, o, d, o, d, t0, j, step, first, count, 0.05f, color[2], &transmittance[2]);
+      terms.compact = false;
+      ASSERT_EQ(used0, used2) << "ray " << ray;
+      ASSERT_NEAR(transmittance[0], transmittance[2], 1e-6f) << "ray " << ray;
+      for (int c = 0; c < 3; ++c) ASSERT_NEAR(color[0][c], color[2][c], 1e-5f) << "ray " << ray << " channel " << c;
       skipped_rays += transmittance[0] == 1.0f;
+      stopped_rays += used0 < count;
     }
   EXPECT_GT(hits, 40) << "rays must reach the level";
   EXPECT_GT(800 - skipped_rays, 40) << "rays must composite something";
+  EXPECT_GT(stopped_rays, 10) << "rays must stop early";
 }
 
 }  // namespace

@@ -4,6 +4,7 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -176,6 +177,11 @@ CellMask cellMask(const Volume& volume, double lo, double hi, int threads) {
                   bits(volume.data.data(), volume.dims.data(), lo, hi, p * kPiece, std::min(count, (p + 1) * kPiece),
                        mask.bytes.get());
               });
+  for (std::size_t b = 0; b < mask.byte_count; b += 8) {  // the padding's bytes are zero
+    std::uint64_t word = 0;
+    std::memcpy(&word, mask.bytes.get() + b, std::min<std::size_t>(8, mask.byte_count - b));
+    mask.cells += std::popcount(word);
+  }
   return mask;
 }
 

@@ -20,6 +20,7 @@ struct CellMask {
   // 32-bit gathers.
   std::unique_ptr<std::uint8_t[]> bytes;
   std::size_t byte_count = 0;
+  std::int64_t cells = 0;  // bits set
   bool empty() const { return byte_count == 0; }
   const std::uint8_t* data() const { return bytes.get(); }
   bool cell(std::size_t voxel) const { return (bytes[voxel >> 3] >> (voxel & 7)) & 1; }

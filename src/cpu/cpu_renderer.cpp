@@ -106,6 +106,20 @@ IndexRay rayAt(const PrimaryRays& rays, int i) {
   return ray;
 }
 
+// Whether the composite kernel gathers each run's samples in the cell mask ahead of its fetches
+// (SimdComposite::compact): where the mask holds under half of the cells of the bricks the walk
+// keeps. Each vector of samples then costs a test against the mask whatever follows; the
+// samples left out save their fetch, their TF lookup and, in a vector that shows, their share of
+// the shading. Measured (AMD EPYC, two threads, 512², against no compacting): the chest composite,
+// whose mask holds 0.29 of its occupied bricks' cells, took 0.88 of the time; the brain
+// composite, 0.83, took 1.09 (docs/RENDERING.md).
+bool compactsByCellMask(const CellMask& mask, const BrickGrid& grid, const std::vector<std::uint8_t>& occupied) {
+  std::int64_t bricks = 0;
+  for (std::uint8_t o : occupied) bricks += o;
+  const std::int64_t brick_cells = std::int64_t(1) << (3 * grid.shift);
+  return 2 * mask.cells < bricks * brick_cells;
+}
+
 // The per-sample work, one instance per voxel type. No allocation, virtual call or
 // branch on the scene inside the sample loops beyond the mode switch per ray.
 template <typename T>
@@ -147,6 +161,7 @@ class Marcher {
       simd_terms_.shininess = p.shadingTerms.w;
       cell_mask_ = cell_mask.empty() ? nullptr : cell_mask.data();  // built for this mode (setTransferFunction)
       simd_terms_.cell_mask = cell_mask_;
+      simd_terms_.compact = cell_mask_ && compactsByCellMask(cell_mask, grid, occupied);
     }
   }
 

@@ -469,9 +469,10 @@ struct RaySamples {
         t0(hn::Set(df, t0_)), j(hn::Set(df, j_)), step(hn::Set(df, step_)) {}
   VF T(DF df, int first) const {
     const hn::RebindToSigned<DF> di;
-    auto k = hn::ConvertTo(df, hn::Add(hn::Iota(di, 0), hn::Set(di, first)));
-    return hn::Add(t0, hn::Mul(hn::Add(k, j), step));
+    return At(df, hn::Add(hn::Iota(di, 0), hn::Set(di, first)));
   }
+  // t at the lanes' sample indices k
+  VF At(DF df, hn::Vec<hn::RebindToSigned<DF>> k) const { return hn::Add(t0, hn::Mul(hn::Add(hn::ConvertTo(df, k), j), step)); }
   // origin + t * direction, unfused as in the scalar code
   VF X(VF t) const { return hn::Add(o_x, hn::Mul(t, d_x)); }
   VF Y(VF t) const { return hn::Add(o_y, hn::Mul(t, d_y)); }
@@ -751,10 +752,38 @@ void CompositeRaysOf(const SimdVolume& v, const SimdComposite& s, float step, fl
   bool job_open = false;  // the job's colour and transmittance not yet stored
   int range = 0, first = 0, count = 0;
   int done = 0;  // the job's samples in the ranges before this one
+  // Compacting (SimdComposite::compact): the samples of a piece of the range whose cell can
+  // hold a visible value (the others are transparent), gathered in order before any is
+  // fetched, so that the vectors hold only those: candidate[0, vectors) their sample indices.
+  // Otherwise every sample of the range in turn (vectors = count). The range's samples before
+  // piece_end are gathered. (Tested a vector at a time as they are fetched instead, the chest
+  // composite took 0.947 of the time, against 0.88 so: docs/RENDERING.md.)
+  const bool compacting = masked && s.compact;
+  constexpr int kPiece = 256;
+  alignas(64) int32_t candidate[kPiece + kMaxLanes] = {};
+  int vectors = 0, piece_end = 0;
+  const auto iota = hn::Iota(di, 0);
+  auto gatherPiece = [&]() HWY_ATTR {
+    const int end = std::min(count, piece_end + kPiece);
+    vectors = 0;
+    for (int k = piece_end; k < end; k += lanes) {
+      const auto t = ray.T(df, first + k);
+      const auto in = hn::And(hn::FirstN(df, size_t(end - k)), lattice.InCellMask(s.cell_mask, lattice.CellAt(ray.X(t), ray.Y(t), ray.Z(t))));
+      hn::StoreU(hn::Compress(hn::Add(iota, hn::Set(di, first + k)), hn::RebindMask(di, in)), di, candidate + vectors);
+      vectors += int(hn::CountTrue(df, in));
+    }
+    piece_end = end;
+  };
   for (int i = 0;; i += lanes) {
-    if (i >= count) {  // on to the next range, or the next job
+    if (i >= vectors) {
+      if (compacting && piece_end < count) {  // the range's next piece
+        gatherPiece();
+        i = -lanes;
+        continue;
+      }
+      // on to the next range, or the next job
       done += std::max(count, 0);
-      count = 0;
+      count = 0, vectors = 0, piece_end = 0;
       if (++range >= range_count) {
         if (job_open) finishJob(jobs[job], done);
         if (++job >= job_count) break;
@@ -763,27 +792,28 @@ void CompositeRaysOf(const SimdVolume& v, const SimdComposite& s, float step, fl
         if (range_count == 0) continue;
       }
       first = ranges[range].begin, count = ranges[range].end - first, i = -lanes;
+      vectors = compacting ? 0 : count;
       last_visible = false;  // the vector before lies beyond a gap
       continue;
     }
-    auto t = ray.T(df, first + i);
+    const auto t = compacting ? ray.At(df, hn::Load(di, candidate + i)) : ray.T(df, first + i);
     auto px = ray.X(t), py = ray.Y(t), pz = ray.Z(t);
+    // Not compacting, with a cell mask, a vector after a transparent one is first tested against
+    // it: where no lane's cell can hold a visible value, the vector is transparent without a
+    // fetch (after a visible vector the next is most often visible too, and is not tested).
+    const bool test_mask = masked && !compacting && !last_visible;
+    typename Lattice<decltype(df), kType>::Cell sample_cell;
+    if (test_mask) {
+      sample_cell = lattice.CellAt(px, py, pz);
+      if (hn::AllFalse(df, hn::And(hn::FirstN(df, size_t(vectors - i)), lattice.InCellMask(s.cell_mask, sample_cell)))) continue;
+    }
     // 8-bit voxels with shading on: where every lane of the run is inside the row stencil,
     // the cell's own four rows give the value and are kept for the gradient, which then needs
     // eight more rows instead of twelve (a row of four 8-bit voxels is one gather, as is the
     // voxel pair Trilinear reads).
-    // With a cell mask, a vector after a transparent one is first tested against it: where
-    // no lane's cell can hold a visible value, the vector is transparent without a fetch
-    // (after a visible vector the next is most often visible too, and is not tested).
-    const bool test_mask = masked && !last_visible;
-    typename Lattice<decltype(df), kType>::Cell sample_cell;
-    if (test_mask) {
-      sample_cell = lattice.CellAt(px, py, pz);
-      if (hn::AllFalse(df, hn::And(hn::FirstN(df, size_t(count - i)), lattice.InCellMask(s.cell_mask, sample_cell)))) continue;
-    }
     typename Lattice<decltype(df), kType>::CellRows cell_rows;
     const bool from_cell_rows =
-        cell_rows_usable && (last_visible || !lattice.y_pairs) && hn::AllTrue(df, hn::Or(hn::Not(hn::FirstN(df, size_t(count - i))), lattice.RowInterior(px, py, pz)));
+        cell_rows_usable && (last_visible || !lattice.y_pairs) && hn::AllTrue(df, hn::Or(hn::Not(hn::FirstN(df, size_t(vectors - i))), lattice.RowInterior(px, py, pz)));
     VF value;
     if (from_cell_rows) {
       cell_rows = lattice.FetchCellRows(px, py, pz);
@@ -795,7 +825,7 @@ void CompositeRaysOf(const SimdVolume& v, const SimdComposite& s, float step, fl
     // The TF, as TransferTable::lookup: a value that is not finite is transparent (entry 0).
     // The lanes of this run. Made again here rather than kept from the test above: keeping that
     // mask alive across the fetches measured 5 % slower (brain composite, both binaries at once).
-    const auto in_run = hn::FirstN(df, size_t(count - i));
+    const auto in_run = hn::FirstN(df, size_t(vectors - i));
     auto finite = floats ? hn::IsFinite(value) : all_lanes;
     auto x = hn::IfThenElseZero(finite, hn::Min(hn::Max(hn::Mul(hn::Sub(value, tf_lo), tf_scale), zero), tf_last));
     auto cell = hn::Min(hn::ConvertTo(di, x), tf_last_cell);
@@ -860,15 +890,15 @@ void CompositeRaysOf(const SimdVolume& v, const SimdComposite& s, float step, fl
     auto entering = lanes > 1 ? hn::Mul(before, (*shifts[0])(df, through)) : before;  // T before each sample
     auto stops = hn::And(in_run, hn::Le(after, hn::Set(df, stop_transmittance)));
     const bool stopped = !hn::AllFalse(df, stops);
-    const int used = stopped ? int(hn::FindFirstTrue(df, stops)) + 1 : std::min(lanes, count - i);
+    const int used = stopped ? int(hn::FindFirstTrue(df, stops)) + 1 : std::min(lanes, vectors - i);
     auto weight = hn::IfThenElseZero(hn::FirstN(df, size_t(used)), hn::Mul(entering, c[3]));
     for (int ch = 0; ch < 3; ++ch) rgb_sum[ch] = hn::MulAdd(weight, c[ch], rgb_sum[ch]);
     alignas(64) float lanes_after[kMaxLanes];
     hn::Store(after, df, lanes_after);
     T = lanes_after[used - 1];
     if (stopped) {  // on to the next job
-      finishJob(jobs[job], done + i + used);
-      job_open = false, range = range_count, count = 0, i = -lanes;
+      finishJob(jobs[job], done + (compacting ? candidate[i + used - 1] - first + 1 : i + used));
+      job_open = false, range = range_count, count = 0, vectors = 0, piece_end = 0, i = -lanes;
     }
   }
 }

@@ -119,11 +119,15 @@ struct SimdComposite {
   float gradient_to_world[9] = {};       // column-major, index gradient -> world gradient
   float light_position[3] = {}, light_color[3] = {};
   float ambient = 0.0f, diffuse = 0.0f, specular = 0.0f, shininess = 0.0f;
-  // Optional: the cell mask (cpu/cell_mask.h) of the values the TF can show. A vector of
-  // samples whose cells all have bit 0 is transparent: after a transparent vector the next is
-  // tested against the mask, and left out before it is interpolated where it fails. Null:
-  // every vector is interpolated.
+  // Optional: the cell mask (cpu/cell_mask.h) of the values the TF can show. A sample whose
+  // cell has bit 0 is transparent. Null: every vector is interpolated.
   const std::uint8_t* cell_mask = nullptr;
+  // With a cell mask: false, a vector of consecutive samples after a transparent vector is
+  // tested against the mask, and left out before it is interpolated where no lane's cell is in
+  // it; true, each vector holds only samples whose cell is in the mask, in order, gathered from
+  // the range ahead of the fetches (CompositeRaysOf). The second pays where the mask holds few of
+  // the occupied bricks' cells (compactsByCellMask in cpu_renderer.cpp).
+  bool compact = false;
 };
 
 // The `entries` RGBA entries of `rgba` (4 floats each) channel by channel, as
