@@ -695,7 +695,9 @@ void CompositeRaysOf(const SimdVolume& v, const SimdComposite& s, float step, fl
   const bool cell_rows_usable = rows && s.shading && kType == ScalarType::u8;
   // With the y-pair copy a value alone is two gathers against the rows' four, which only pay
   // where the vector is visible and shaded: the rows are fetched first where the vector
-  // before was visible (both ways give the same numbers). Chest composite: 68 % of vectors
+  // before was visible, or where the vectors are compacted by the cell mask (below), since
+  // 85 % of those show in the chest composite (both ways give the same numbers; 0.968 of the
+  // time against the value first there). Without compacting, chest composite: 68 % of vectors
   // are transparent, brain composite 26 %.
   bool last_visible = false;
   const bool masked = s.cell_mask != nullptr;
@@ -813,7 +815,7 @@ void CompositeRaysOf(const SimdVolume& v, const SimdComposite& s, float step, fl
     // voxel pair Trilinear reads).
     typename Lattice<decltype(df), kType>::CellRows cell_rows;
     const bool from_cell_rows =
-        cell_rows_usable && (last_visible || !lattice.y_pairs) && hn::AllTrue(df, hn::Or(hn::Not(hn::FirstN(df, size_t(vectors - i))), lattice.RowInterior(px, py, pz)));
+        cell_rows_usable && (last_visible || compacting || !lattice.y_pairs) && hn::AllTrue(df, hn::Or(hn::Not(hn::FirstN(df, size_t(vectors - i))), lattice.RowInterior(px, py, pz)));
     VF value;
     if (from_cell_rows) {
       cell_rows = lattice.FetchCellRows(px, py, pz);
