@@ -128,7 +128,8 @@ class Marcher {
   Marcher(const Volume& volume, const RenderParams& p, const TransferTable& tf, const TransferTable& tf_step,
           const std::vector<float>& tf_step_channels,
           glm::ivec2 visible_cells, const BrickGrid& grid, const std::vector<std::uint8_t>& occupied,
-          const std::vector<float>& occupied_keys, const YPairCopy& y_pairs, const CellMask& cell_mask)
+          const std::vector<float>& occupied_keys, const YPairCopy& y_pairs, const CellMask& cell_mask,
+          bool compact_by_cell_mask)
       : sampler_(volume), p_(p), tf_(tf), tf_step_(tf_step), noise_(blueNoise()), grid_(grid), occupied_(occupied),
         occupied_keys_(occupied_keys) {
     skipping_ = p.mode.w != 0 && !occupied.empty();
@@ -161,7 +162,7 @@ class Marcher {
       simd_terms_.shininess = p.shadingTerms.w;
       cell_mask_ = cell_mask.empty() ? nullptr : cell_mask.data();  // built for this mode (setTransferFunction)
       simd_terms_.cell_mask = cell_mask_;
-      simd_terms_.compact = cell_mask_ && compactsByCellMask(cell_mask, grid, occupied);
+      simd_terms_.compact = cell_mask_ && compact_by_cell_mask;
     }
   }
 
@@ -1149,6 +1150,7 @@ void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParam
   } else {
     cell_mask_ = {};
   }
+  compact_by_cell_mask_ = !cell_mask_.empty() && compactsByCellMask(cell_mask_, skippingGrid(params), occupied_);
 }
 
 const BrickGrid& CpuRenderer::skippingGrid(const RenderParams& params) const {
@@ -1172,7 +1174,7 @@ void CpuRenderer::addFrame(const RenderParams& params, int frame, PixelRect rect
     visitScalarType(volume_.type, [&](auto tag) {
       using T = decltype(tag);
       Marcher<T> marcher(volume_, params, tf_, tf_step_, tf_step_channels_, visible_cells_, skippingGrid(params), occupied_, occupied_keys_,
-                         y_pairs_, cell_mask_);
+                         y_pairs_, cell_mask_, compact_by_cell_mask_);
       parallelFor(arena, tbb::blocked_range2d<int>(rect.y0, rect.y1, kTileSize, rect.x0, rect.x1, kTileSize),
                   [&](const tbb::blocked_range2d<int>& tile) {
                     FlushDenormalsScope flush_denormals;

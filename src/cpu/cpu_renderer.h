@@ -84,6 +84,7 @@ class CpuRenderer {
   YPairCopy y_pairs_;  // of an 8-bit volume (prepareForManyFrames), for the vectorised sampler
   CellMask cell_mask_;  // composite and isosurface: the cells that can hold a value that shows
   glm::dvec2 cell_mask_values_{0.0};  // the interval of values it was built for
+  bool compact_by_cell_mask_ = false;  // the composite kernel compacts its samples by it (setTransferFunction)
 };
 
 // One whole picture: the mean of params' progressive frames (one frame without jitter).

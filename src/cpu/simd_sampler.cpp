@@ -762,7 +762,7 @@ void CompositeRaysOf(const SimdVolume& v, const SimdComposite& s, float step, fl
   // composite took 0.947 of the time, against 0.88 so: docs/RENDERING.md.)
   const bool compacting = masked && s.compact;
   constexpr int kPiece = 256;
-  alignas(64) int32_t candidate[kPiece + kMaxLanes] = {};
+  alignas(64) int32_t candidate[kPiece + kMaxLanes];
   int vectors = 0, piece_end = 0;
   const auto iota = hn::Iota(di, 0);
   auto gatherPiece = [&]() HWY_ATTR {
@@ -774,6 +774,7 @@ void CompositeRaysOf(const SimdVolume& v, const SimdComposite& s, float step, fl
       hn::StoreU(hn::Compress(hn::Add(iota, hn::Set(di, first + k)), hn::RebindMask(di, in)), di, candidate + vectors);
       vectors += int(hn::CountTrue(df, in));
     }
+    hn::StoreU(hn::Zero(di), di, candidate + vectors);  // the last vector's lanes past the list
     piece_end = end;
   };
   for (int i = 0;; i += lanes) {
