@@ -25,6 +25,34 @@ namespace voxray {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
+// float -> int32 by truncation, for values that fit in int32 (the kernels' clamped positions and
+// table coordinates; NaN cannot reach them). hn::ConvertTo also makes values past the int32
+// range saturate, which on x86 costs four more instructions a vector after vcvttps2dq (12 of
+// the ~50 in the cell mask's test loop, three conversions a vector); the conversion alone gives
+// the same numbers for these values: images byte-identical, chest composite 0.948 of the time
+// (docs/RENDERING.md).
+template <class DI, class VF>
+HWY_INLINE hn::Vec<DI> TruncateInRange(DI di, VF v) {
+#if HWY_ARCH_X86 && HWY_TARGET != HWY_SCALAR && HWY_TARGET != HWY_EMU128
+  if constexpr (sizeof(v.raw) == 16) {
+    return hn::Vec<DI>{_mm_cvttps_epi32(v.raw)};
+  }
+#if HWY_TARGET <= HWY_AVX2
+  if constexpr (sizeof(v.raw) == 32) {
+    return hn::Vec<DI>{_mm256_cvttps_epi32(v.raw)};
+  }
+#endif
+#if HWY_TARGET <= HWY_AVX3
+  if constexpr (sizeof(v.raw) == 64) {
+    // (the zero-masked form with every lane: GCC 12 warns of the plain form's undefined
+    // pass-through operand once it is inlined)
+    return hn::Vec<DI>{_mm512_maskz_cvttps_epi32(__mmask16(0xFFFF), v.raw)};
+  }
+#endif
+#endif
+  return hn::ConvertTo(di, v);
+}
+
 // A vector's byte offsets, one a lane, kept in memory for reads by plain loads, which then take
 // each lane's offset with one load. (Left to itself GCC moves each lane out of the vector
 // register again for every read where the reads are inlined: an extract and a sign extension a
@@ -308,8 +336,8 @@ struct Lattice {
     px = hn::Min(hn::Max(px, zero), max_x);
     py = hn::Min(hn::Max(py, zero), max_y);
     pz = hn::Min(hn::Max(pz, zero), max_z);
-    const auto ix = hn::Min(hn::ConvertTo(di, px), lo_x), iy = hn::Min(hn::ConvertTo(di, py), lo_y),
-               iz = hn::Min(hn::ConvertTo(di, pz), lo_z);
+    const auto ix = hn::Min(TruncateInRange(di, px), lo_x), iy = hn::Min(TruncateInRange(di, py), lo_y),
+               iz = hn::Min(TruncateInRange(di, pz), lo_z);
     Cell c;
     c.b = ByteOffset(ix, iy, iz);
     c.fx = hn::Sub(px, hn::ConvertTo(df, ix)), c.fy = hn::Sub(py, hn::ConvertTo(df, iy)), c.fz = hn::Sub(pz, hn::ConvertTo(df, iz));
@@ -369,7 +397,7 @@ struct Lattice {
     auto cx = hn::Min(hn::Max(px, one), hn::Sub(max_x, hn::Set(df, 2.0f)));
     auto cy = hn::Min(hn::Max(py, one), hn::Sub(max_y, hn::Set(df, 2.0f)));
     auto cz = hn::Min(hn::Max(pz, one), hn::Sub(max_z, hn::Set(df, 2.0f)));
-    auto ix = hn::ConvertTo(di, cx), iy = hn::ConvertTo(di, cy), iz = hn::ConvertTo(di, cz);
+    auto ix = TruncateInRange(di, cx), iy = TruncateInRange(di, cy), iz = TruncateInRange(di, cz);
     CellRows cell;
     cell.fx = hn::Sub(px, hn::ConvertTo(df, ix)), cell.fy = hn::Sub(py, hn::ConvertTo(df, iy)),
     cell.fz = hn::Sub(pz, hn::ConvertTo(df, iz));
@@ -831,7 +859,7 @@ void CompositeRaysOf(const SimdVolume& v, const SimdComposite& s, float step, fl
     const auto in_run = hn::FirstN(df, size_t(vectors - i));
     auto finite = floats ? hn::IsFinite(value) : all_lanes;
     auto x = hn::IfThenElseZero(finite, hn::Min(hn::Max(hn::Mul(hn::Sub(value, tf_lo), tf_scale), zero), tf_last));
-    auto cell = hn::Min(hn::ConvertTo(di, x), tf_last_cell);
+    auto cell = hn::Min(TruncateInRange(di, x), tf_last_cell);
     auto f = hn::Sub(x, hn::ConvertTo(df, cell));
     // Cells whose two ends are transparent give alpha 0 exactly: when every lane falls in
     // one, the lookups are not made.
