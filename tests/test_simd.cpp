@@ -472,6 +472,25 @@ TEST(Simd, PrimaryRaysAreTheCamerasRaysThroughThePixelCentres) {
 // Then the rays in groups of up to 16 in one compositeRays call each, as the renderer makes them:
 // each ray's numbers exactly as its own call gave them (a kernel that carried a ray's colour sums
 // or stop into the next ray, or left the rays after a stopped one out, would not).
+// A ray's ranges composited by one compositeRun call each, up to the one it stops in (which
+// is returned as stopped_in, or -1): the samples used.
+int compositeRangesOneByOne(const SimdVolume& sv, const SimdComposite& terms, const float o[3], const float d[3], float t0,
+                            float j, float step, const std::vector<SampleRange>& ranges, float stop, float color[3],
+                            float* transmittance, int& stopped_in) {
+  int used_all = 0;
+  stopped_in = -1;
+  for (std::size_t r = 0; r < ranges.size(); ++r) {
+    const int count = ranges[r].end - ranges[r].begin;
+    const int used = compositeRun(sv, terms, o, d, o, d, t0, j, step, ranges[r].begin, count, stop, color, transmittance);
+    used_all += used;
+    if (used < count || *transmittance <= stop) {
+      stopped_in = int(r);
+      break;
+    }
+  }
+  return used_all;
+}
+
 void rangesCompositeAsOneCallEach(const SimdVolume& sv, const SimdComposite& terms, std::array<std::int64_t, 3> dims) {
   struct Ray {
     float o[3], d[3];
@@ -495,16 +514,8 @@ void rangesCompositeAsOneCallEach(const SimdVolume& sv, const SimdComposite& ter
     int begin = ray % 5;
     for (SampleRange& r : ranges) r.begin = begin, r.end = begin + length(rng), begin = r.end + gap(rng);
     float one_by_one[3] = {0, 0, 0}, t_one = 1.0f;
-    int used_one = 0, stopped_in = -1;
-    for (std::size_t r = 0; r < ranges.size(); ++r) {
-      const int count = ranges[r].end - ranges[r].begin;
-      const int used = compositeRun(sv, terms, o, d, o, d, t0, j, step, ranges[r].begin, count, stop, one_by_one, &t_one);
-      used_one += used;
-      if (used < count || t_one <= stop) {
-        stopped_in = int(r);
-        break;
-      }
-    }
+    int stopped_in = -1;
+    const int used_one = compositeRangesOneByOne(sv, terms, o, d, t0, j, step, ranges, stop, one_by_one, &t_one, stopped_in);
     float together[3] = {0, 0, 0}, t_together = 1.0f;
     CompositeJob job;
     job.origin = o, job.direction = d, job.world_origin = o, job.world_direction = d, job.t0 = t0, job.j = j;
@@ -725,6 +736,40 @@ void cellMaskChangesNoKernelResult(std::array<std::int64_t, 3> dims, double ampl
   EXPECT_GT(hits, 40) << "rays must reach the level";
   EXPECT_GT(800 - skipped_rays, 40) << "rays must composite something";
   EXPECT_GT(stopped_rays, 10) << "rays must stop early";
+
+  // Compacting a ray's several ranges in one call: its pieces run on across the ranges' gaps
+  // (and over empty ranges) and the ray may stop in any range; it must use the samples and
+  // give the numbers that one call per range without the mask gives.
+  std::uniform_int_distribution<int> length(0, 300), gap(1, 9), range_count(1, 6);
+  int stopped_in_a_later_range = 0, ran_through = 0;
+  for (const SimdVolume& sv : {makeSimdVolume(v), makeSimdVolume(v, &pairs)})
+    for (int ray = 0; ray < 300; ++ray) {
+      float o[3] = {pos(rng), pos(rng), pos(rng)}, d[3] = {dir(rng), dir(rng), dir(rng)};
+      // (a third of the rays cannot stop: with a stop at 0, where T underflows to 0 would
+      // depend on how the products are grouped)
+      const float t0 = 0.1f, j = 0.37f, step = 0.3f, stop = ray % 3 ? 0.05f : -1.0f;
+      std::vector<SampleRange> ranges(std::size_t(range_count(rng)));
+      int begin = ray % 5;
+      for (SampleRange& r : ranges) r.begin = begin, r.end = begin + length(rng) / (ray % 2 ? 1 : 10), begin = r.end + gap(rng);
+      float one_by_one[3] = {0, 0, 0}, t_one = 1.0f;
+      int stopped_in = -1;
+      terms.cell_mask = nullptr;
+      const int used_one = compositeRangesOneByOne(sv, terms, o, d, t0, j, step, ranges, stop, one_by_one, &t_one, stopped_in);
+      float together[3] = {0, 0, 0}, t_together = 1.0f;
+      CompositeJob job;
+      job.origin = o, job.direction = d, job.world_origin = o, job.world_direction = d, job.t0 = t0, job.j = j;
+      job.ranges = ranges.data(), job.range_count = int(ranges.size()), job.color = together, job.transmittance = &t_together;
+      terms.cell_mask = mask.data(), terms.compact = true;
+      compositeRays(sv, terms, step, stop, &job, 1);
+      terms.cell_mask = nullptr, terms.compact = false;
+      ASSERT_EQ(job.used, used_one) << "ray " << ray;
+      ASSERT_NEAR(t_together, t_one, 1e-6f) << "ray " << ray;
+      for (int c = 0; c < 3; ++c) ASSERT_NEAR(together[c], one_by_one[c], 1e-5f) << "ray " << ray << " channel " << c;
+      stopped_in_a_later_range += stopped_in > 0;
+      ran_through += stopped_in < 0 && t_one < 1.0f && ranges.size() > 1;
+    }
+  EXPECT_GT(stopped_in_a_later_range, 5) << "rays must stop in a range after their first";
+  EXPECT_GT(ran_through, 5) << "rays must composite all their ranges";
 }
 
 }  // namespace

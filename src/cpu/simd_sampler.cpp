@@ -782,32 +782,54 @@ void CompositeRaysOf(const SimdVolume& v, const SimdComposite& s, float step, fl
   bool job_open = false;  // the job's colour and transmittance not yet stored
   int range = 0, first = 0, count = 0;
   int done = 0;  // the job's samples in the ranges before this one
-  // Compacting (SimdComposite::compact): the samples of a piece of the range whose cell can
-  // hold a visible value (the others are transparent), gathered in order before any is
+  // Compacting (SimdComposite::compact): the samples of a piece of the job's ranges whose cell
+  // can hold a visible value (the others are transparent), gathered in order before any is
   // fetched, so that the vectors hold only those: candidate[0, vectors) their sample indices.
-  // Otherwise every sample of the range in turn (vectors = count). The range's samples before
-  // piece_end are gathered. (Tested a vector at a time as they are fetched instead, the chest
-  // composite took 0.947 of the time, against 0.88 so: docs/RENDERING.md.)
+  // Otherwise every sample of the range in turn (vectors = count). The current range's samples
+  // before piece_end are gathered. (Tested a vector at a time as they are fetched instead, the
+  // chest composite took 0.947 of the time, against 0.88 so; pieces of 512 samples that run on
+  // into the job's next ranges, against pieces of 256 within a range: 0.931, docs/RENDERING.md.)
   const bool compacting = masked && s.compact;
-  constexpr int kPiece = 256;
+  constexpr int kPiece = 512;
   alignas(64) int32_t candidate[kPiece + kMaxLanes];
   int vectors = 0, piece_end = 0;
+  // A piece runs on into the job's next ranges until it has tested kPiece samples (the
+  // candidates are sample indices of the ray, whatever their range; the piece's tests then
+  // overlap for longer before its vectors need them). The current piece started in range
+  // piece_range, with piece_done of the job's samples in the ranges before it.
+  int piece_range = 0, piece_done = 0;
   const auto iota = hn::Iota(di, 0);
   auto gatherPiece = [&]() HWY_ATTR {
-    const int end = std::min(count, piece_end + kPiece);
     vectors = 0;
-    for (int k = piece_end; k < end; k += lanes) {
-      const auto t = ray.T(df, first + k);
-      const auto in = hn::And(hn::FirstN(df, size_t(end - k)), lattice.InCellMask(s.cell_mask, lattice.CellAt(ray.X(t), ray.Y(t), ray.Z(t))));
-      hn::StoreU(hn::Compress(hn::Add(iota, hn::Set(di, first + k)), hn::RebindMask(di, in)), di, candidate + vectors);
-      vectors += int(hn::CountTrue(df, in));
+    piece_range = range, piece_done = done;
+    int tested = 0;
+    for (;;) {
+      const int end = std::max(piece_end, std::min(count, piece_end + (kPiece - tested)));
+      for (int k = piece_end; k < end; k += lanes) {
+        const auto t = ray.T(df, first + k);
+        const auto in = hn::And(hn::FirstN(df, size_t(end - k)), lattice.InCellMask(s.cell_mask, lattice.CellAt(ray.X(t), ray.Y(t), ray.Z(t))));
+        hn::StoreU(hn::Compress(hn::Add(iota, hn::Set(di, first + k)), hn::RebindMask(di, in)), di, candidate + vectors);
+        vectors += int(hn::CountTrue(df, in));
+      }
+      tested += end - piece_end;
+      piece_end = end;
+      if (tested >= kPiece || piece_end < count || range + 1 >= range_count) break;
+      done += std::max(count, 0);  // on into the job's next range
+      ++range;
+      first = ranges[range].begin, count = ranges[range].end - first, piece_end = 0;
     }
     hn::StoreU(hn::Zero(di), di, candidate + vectors);  // the last vector's lanes past the list
-    piece_end = end;
+  };
+  // The job's samples up to and including sample k of the current piece (a stopped ray's
+  // `used`), each range passed over counted whole.
+  auto samplesThrough = [&](int k) {
+    int r = piece_range, before = piece_done;
+    while (r + 1 < range_count && k >= ranges[r + 1].begin) before += std::max(ranges[r].end - ranges[r].begin, 0), ++r;
+    return before + k - ranges[r].begin + 1;
   };
   for (int i = 0;; i += lanes) {
     if (i >= vectors) {
-      if (compacting && piece_end < count) {  // the range's next piece
+      if (compacting && (piece_end < count || range + 1 < range_count)) {  // the job's next piece
         gatherPiece();
         i = -lanes;
         continue;
@@ -928,7 +950,7 @@ void CompositeRaysOf(const SimdVolume& v, const SimdComposite& s, float step, fl
     hn::Store(after, df, lanes_after);
     T = lanes_after[used - 1];
     if (stopped) {  // on to the next job
-      finishJob(jobs[job], done + (compacting ? candidate[i + used - 1] - first + 1 : i + used));
+      finishJob(jobs[job], compacting ? samplesThrough(candidate[i + used - 1]) : done + i + used);
       job_open = false, range = range_count, count = 0, vectors = 0, piece_end = 0, i = -lanes;
     }
   }
