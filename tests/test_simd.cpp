@@ -464,14 +464,6 @@ TEST(Simd, PrimaryRaysAreTheCamerasRaysThroughThePixelCentres) {
   }
 }
 
-// Several runs of a ray's samples in one call (one compositeRays job, as the renderer gathers a ray's
-// occupied stretches) against one compositeRun call per run: the same samples used, the same
-// transmittance, the same colour to rounding (summed once instead of once a run). Runs with gaps
-// between them: a kernel that ran on through a gap, left a run out or went on past an opaque
-// point would give another transmittance.
-// Then the rays in groups of up to 16 in one compositeRays call each, as the renderer makes them:
-// each ray's numbers exactly as its own call gave them (a kernel that carried a ray's colour sums
-// or stop into the next ray, or left the rays after a stopped one out, would not).
 // A ray's ranges composited by one compositeRun call each, up to the one it stops in (which
 // is returned as stopped_in, or -1): the samples used.
 int compositeRangesOneByOne(const SimdVolume& sv, const SimdComposite& terms, const float o[3], const float d[3], float t0,
@@ -491,6 +483,24 @@ int compositeRangesOneByOne(const SimdVolume& sv, const SimdComposite& terms, co
   return used_all;
 }
 
+// A compositeRays job for the ray o + t·d (the same ray in world space), its samples `ranges`,
+// adding to color and transmittance.
+CompositeJob rayJob(const float o[3], const float d[3], float t0, float j, const std::vector<SampleRange>& ranges, float color[3],
+                    float* transmittance) {
+  CompositeJob job;
+  job.origin = o, job.direction = d, job.world_origin = o, job.world_direction = d, job.t0 = t0, job.j = j;
+  job.ranges = ranges.data(), job.range_count = int(ranges.size()), job.color = color, job.transmittance = transmittance;
+  return job;
+}
+
+// Several runs of a ray's samples in one call (one compositeRays job, as the renderer gathers a ray's
+// occupied stretches) against one compositeRun call per run: the same samples used, the same
+// transmittance, the same colour to rounding (summed once instead of once a run). Runs with gaps
+// between them: a kernel that ran on through a gap, left a run out or went on past an opaque
+// point would give another transmittance.
+// Then the rays in groups of up to 16 in one compositeRays call each, as the renderer makes them:
+// each ray's numbers exactly as its own call gave them (a kernel that carried a ray's colour sums
+// or stop into the next ray, or left the rays after a stopped one out, would not).
 void rangesCompositeAsOneCallEach(const SimdVolume& sv, const SimdComposite& terms, std::array<std::int64_t, 3> dims) {
   struct Ray {
     float o[3], d[3];
@@ -517,9 +527,7 @@ void rangesCompositeAsOneCallEach(const SimdVolume& sv, const SimdComposite& ter
     int stopped_in = -1;
     const int used_one = compositeRangesOneByOne(sv, terms, o, d, t0, j, step, ranges, stop, one_by_one, &t_one, stopped_in);
     float together[3] = {0, 0, 0}, t_together = 1.0f;
-    CompositeJob job;
-    job.origin = o, job.direction = d, job.world_origin = o, job.world_direction = d, job.t0 = t0, job.j = j;
-    job.ranges = ranges.data(), job.range_count = int(ranges.size()), job.color = together, job.transmittance = &t_together;
+    CompositeJob job = rayJob(o, d, t0, j, ranges, together, &t_together);
     compositeRays(sv, terms, step, stop, &job, 1);
     const int used_together = job.used;
     ASSERT_EQ(used_together, used_one) << "ray " << ray;
@@ -543,10 +551,7 @@ void rangesCompositeAsOneCallEach(const SimdVolume& sv, const SimdComposite& ter
       std::vector<float> transmittance(n, 1.0f);
       for (std::size_t k = 0; k < n; ++k) {
         const Ray& r = *same_stop[at + k];
-        jobs[k].origin = r.o, jobs[k].direction = r.d, jobs[k].world_origin = r.o, jobs[k].world_direction = r.d;
-        jobs[k].t0 = t0, jobs[k].j = j;
-        jobs[k].ranges = r.ranges.data(), jobs[k].range_count = int(r.ranges.size());
-        jobs[k].color = color[k].data(), jobs[k].transmittance = &transmittance[k];
+        jobs[k] = rayJob(r.o, r.d, t0, j, r.ranges, color[k].data(), &transmittance[k]);
         jobs[k].used = -1;
       }
       compositeRays(sv, terms, step, stop, jobs.data(), int(n));
@@ -756,9 +761,7 @@ void cellMaskChangesNoKernelResult(std::array<std::int64_t, 3> dims, double ampl
       terms.cell_mask = nullptr;
       const int used_one = compositeRangesOneByOne(sv, terms, o, d, t0, j, step, ranges, stop, one_by_one, &t_one, stopped_in);
       float together[3] = {0, 0, 0}, t_together = 1.0f;
-      CompositeJob job;
-      job.origin = o, job.direction = d, job.world_origin = o, job.world_direction = d, job.t0 = t0, job.j = j;
-      job.ranges = ranges.data(), job.range_count = int(ranges.size()), job.color = together, job.transmittance = &t_together;
+      CompositeJob job = rayJob(o, d, t0, j, ranges, together, &t_together);
       terms.cell_mask = mask.data(), terms.compact = true;
       compositeRays(sv, terms, step, stop, &job, 1);
       terms.cell_mask = nullptr, terms.compact = false;

@@ -793,15 +793,12 @@ void CompositeRaysOf(const SimdVolume& v, const SimdComposite& s, float step, fl
   constexpr int kPiece = 512;
   alignas(64) int32_t candidate[kPiece + kMaxLanes];
   int vectors = 0, piece_end = 0;
+  const auto iota = hn::Iota(di, 0);
   // A piece runs on into the job's next ranges until it has tested kPiece samples (the
   // candidates are sample indices of the ray, whatever their range; the piece's tests then
-  // overlap for longer before its vectors need them). The current piece started in range
-  // piece_range, with piece_done of the job's samples in the ranges before it.
-  int piece_range = 0, piece_done = 0;
-  const auto iota = hn::Iota(di, 0);
+  // overlap for longer before its vectors need them).
   auto gatherPiece = [&]() HWY_ATTR {
     vectors = 0;
-    piece_range = range, piece_done = done;
     int tested = 0;
     for (;;) {
       const int end = std::max(piece_end, std::min(count, piece_end + (kPiece - tested)));
@@ -820,10 +817,10 @@ void CompositeRaysOf(const SimdVolume& v, const SimdComposite& s, float step, fl
     }
     hn::StoreU(hn::Zero(di), di, candidate + vectors);  // the last vector's lanes past the list
   };
-  // The job's samples up to and including sample k of the current piece (a stopped ray's
-  // `used`), each range passed over counted whole.
+  // The job's samples up to and including its sample k (a stopped ray's `used`): the ranges
+  // before k's counted whole. Once per stopped ray.
   auto samplesThrough = [&](int k) {
-    int r = piece_range, before = piece_done;
+    int r = 0, before = 0;
     while (r + 1 < range_count && k >= ranges[r + 1].begin) before += std::max(ranges[r].end - ranges[r].begin, 0), ++r;
     return before + k - ranges[r].begin + 1;
   };
