@@ -111,9 +111,11 @@ def reference_key(scene, size, voxray_bench):
 
 def median_round(outs):
     """The round whose median frame time is the median of the rounds (the lower one of an even
-    count), with the highest peak RSS of all rounds."""
+    count), with the highest peak RSS of all rounds and that round's private part of it."""
     pick = dict(sorted(outs, key=lambda out: out["median_ms"])[(len(outs) - 1) // 2])
-    pick["max_rss_mib"] = max(out["max_rss_mib"] for out in outs)
+    highest = max(outs, key=lambda out: out["max_rss_mib"])
+    pick["max_rss_mib"] = highest["max_rss_mib"]
+    pick["peak_private_mib"] = highest.get("peak_private_mib")
     return pick
 
 
@@ -285,13 +287,16 @@ def main():
         if r["single"]:
             per_cpu = " / ".join(f"{ms / mine['median_ms']:.2f}" for ms in r["single"]["per_cpu"])
             scaling = f"{r['single']['mean_speed'] / mine['median_ms']:.2f}× ({per_cpu})"
-        def context_note(out):  # GL: the part of the peak that the EGL context and shaders took
-            return f" (context {out['gl_context_mib']:.0f})" if out.get("gl_context_mib") else ""
+        def memory(out):  # the peak; the part that the EGL context and shaders took; the private part
+            notes = [f"context {out['gl_context_mib']:.0f}"] if out.get("gl_context_mib") else []
+            if out.get("peak_private_mib") is not None:
+                notes.append(f"private {out['peak_private_mib']:.0f}")
+            return f"{out['max_rss_mib']:.0f}" + (f" ({', '.join(notes)})" if notes else "")
         lines.append(
             f"| {r['scene']} | {r['mode']} | {r['size']} | {who} | {mine['median_ms']:.0f} | {mapper} | "
             f"{theirs['median_ms']:.0f} | {ratio:.2f}×{spread} | {mine['samples_per_second'] / 1e6:.1f} | {share('samples_per_second')} | "
             f"{share('simd_samples_per_second')} | "
-            f"{scaling} | {mine['max_rss_mib']:.0f}{context_note(mine)} / {theirs['max_rss_mib']:.0f} | "
+            f"{scaling} | {memory(mine)} / {memory(theirs)} | "
             f"{fmt_psnr(r['psnr_mine'])} / {fmt_psnr(r['psnr_vtk'])} |")
     lines += [
         "",
@@ -308,7 +313,10 @@ def main():
         "Peak RSS of the GL rows: in parentheses, what creating the EGL context and linking the first "
         "ray-marching program added to voxray's resident memory, before any volume was uploaded (Mesa's "
         "llvmpipe: its code and threads; it compiles the shader itself at the first draw, which comes on top). "
-        "The target of issue 4 (2.5 × the raw volume + 64 MB) is 86 MiB for the chest and 152 MiB for the brain.",
+        "Private: the peak less the pages mapped from files (the libraries' code and read-only data, shared "
+        "with other processes; most of a GL row's are llvmpipe's LLVM), where the peak was still resident "
+        "when read. The target of issue 4 (2.5 × the raw volume + 64 MB) is 86 MiB for the chest and 152 MiB "
+        "for the brain.",
     ]
     if warnings:
         lines += ["", "Alignment warnings (their PSNR measures the misalignment):", ""] + [f"- {w}" for w in warnings]

@@ -112,6 +112,11 @@ int main(int argc, char** argv) {
     // stb's encoder holds the filtered rows and the whole compressed file (~10 MiB at 1024²), a
     // cost of this harness, not of rendering.
     const double peak_rss_mib = residentMiB("VmHWM");
+    // The private part of the peak: resident pages less those mapped from files (the
+    // libraries' code and read-only data: llvmpipe's LLVM alone is most of a GL row's),
+    // which are shared with every process that maps them and which the kernel can drop
+    // and read again. Exact only when the peak is now; the driver leaves it out otherwise.
+    const double rss_now_mib = residentMiB("VmRSS"), rss_file_mib = residentMiB("RssFile");
     if (!output.empty()) writePngAtomic(output, last.width, last.height, toRgba8(last));
     std::vector<double> sorted = ms;
     std::sort(sorted.begin(), sorted.end());
@@ -124,6 +129,7 @@ int main(int argc, char** argv) {
                           {"threads", used_threads},
                           {"samples_per_second", double(samples) / (median * 1e-3)}};
     out["max_rss_mib"] = peak_rss_mib;
+    if (peak_rss_mib - rss_now_mib < 0.5) out["peak_private_mib"] = peak_rss_mib - rss_file_mib;
     out["gl_context_mib"] = gl_context_mib;
     out["gl_renderer"] = gl_renderer;
     std::cout << out.dump() << "\n";

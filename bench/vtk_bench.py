@@ -80,13 +80,19 @@ def read_volume(path):
     raise SystemExit(f"vtk_bench.py: error: {path}: only .nrrd and .nii/.nii.gz volumes are translated")
 
 
-def peak_resident_mib():
-    """VmHWM of this process. Not resource.getrusage's ru_maxrss: Linux carries that over
+def resident_mib():
+    """This process's peak resident memory (VmHWM) and, when the peak is now, its private part
+    (less the pages mapped from files: the libraries, shared with other processes), else None;
+    as voxray_bench reports them. Not resource.getrusage's ru_maxrss: Linux carries that over
     from the parent across fork + exec, so it would report the benchmark driver's size."""
+    fields = {}
     for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("VmHWM:"):
-            return float(line.split()[1]) / 1024.0
-    return 0.0
+        key, _, value = line.partition(":")
+        if key in ("VmHWM", "VmRSS", "RssFile"):
+            fields[key] = float(value.split()[0]) / 1024.0
+    peak = fields.get("VmHWM", 0.0)
+    private = peak - fields["RssFile"] if peak - fields.get("VmRSS", 0.0) < 0.5 else None
+    return peak, private
 
 
 def load_tf(scene):
@@ -229,6 +235,7 @@ def main():
         elapsed = (time.perf_counter() - start) * 1e3
         if i >= args.warmup:
             times.append(elapsed)
+    peak, private = resident_mib()  # before the PNG, as voxray_bench reads it
 
     if args.output:
         # The pixels of the last timed frame (rows bottom-up, as vtkPNGWriter expects),
@@ -246,7 +253,7 @@ def main():
         gl_renderer = window.ReportCapabilities().split("OpenGL renderer string:")[-1].split("\n")[0].strip()
     print(json.dumps({"renderer": "vtk-" + args.mapper, "scene": args.scene, "width": width, "height": height,
                       "frames": args.frames, "ms": times, "median_ms": statistics.median(times),
-                      "max_rss_mib": peak_resident_mib(),
+                      "max_rss_mib": peak, "peak_private_mib": private,
                       "gl_renderer": gl_renderer, "vtk": vtk.vtkVersion.GetVTKVersion()}))
 
 
