@@ -109,6 +109,19 @@ def reference_key(scene, size, voxray_bench):
     return digest.hexdigest()[:16]
 
 
+def reference_image(voxray_bench, scene, size, cache):
+    """The reference PNG of a scene at a size, rendered into `cache` unless it is there."""
+    reference = cache / f"{scene.stem}-{size}-{reference_key(scene, size, voxray_bench)}.png"
+    if reference.exists():
+        log(f"{scene.stem}-{size}: reference cached ({reference.name})")
+    else:
+        log(f"{scene.stem}-{size}: rendering the reference (step {REFERENCE_STEP}, {REFERENCE_FRAMES} frames)")
+        run_json([str(voxray_bench), str(scene), "--renderer", "cpu", "--frames", "1", "--warmup", "0",
+                  "--set", f"render.step={REFERENCE_STEP}", "--set", f"render.frames={REFERENCE_FRAMES}",
+                  "--set", "render.jitter=true", "-o", str(reference), "--size", size])
+    return reference
+
+
 def median_round(outs):
     """The round whose median frame time is the median of the rounds (the lower one of an even
     count), with the highest peak RSS of all rounds and that round's private part of it."""
@@ -182,15 +195,7 @@ def main():
             tag = f"{stem}-{size}"
             size_arg = ["--size", size]
 
-            reference = cache / f"{tag}-{reference_key(scene, size, voxray_bench)}.png"
-            if reference.exists():
-                log(f"{tag}: reference cached ({reference.name})")
-            else:
-                log(f"{tag}: rendering the reference (step {REFERENCE_STEP}, {REFERENCE_FRAMES} frames)")
-                run_json([str(voxray_bench), str(scene), "--renderer", "cpu", "--frames", "1", "--warmup", "0",
-                          "--set", f"render.step={REFERENCE_STEP}", "--set", f"render.frames={REFERENCE_FRAMES}",
-                          "--set", "render.jitter=true", "-o", str(reference)] + size_arg)
-            reference_rgb = read_rgb(reference)
+            reference_rgb = read_rgb(reference_image(voxray_bench, scene, size, cache))
 
             def quality(png, who):
                 rgb = read_rgb(png)
