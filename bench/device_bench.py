@@ -118,7 +118,10 @@ def run(args):
             if renderer == "gl":
                 cmd += ["-o", str(out / f"{name}-gl.png")]
             start = time.monotonic()
-            done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=240)
+            try:
+                done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=240)
+            except subprocess.TimeoutExpired:
+                done = subprocess.CompletedProcess(cmd, "timed out after 240 s", "", "")
             if done.returncode != 0:
                 say(f"{name} {renderer}: failed ({done.returncode}): {done.stderr.strip()}")
                 if renderer == "gl" and name == SCENES[0]:
