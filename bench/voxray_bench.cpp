@@ -3,6 +3,10 @@
 // counted. Prints one JSON line: per-frame times, median, samples per second, and the
 // process's peak resident memory (volume, brick grid, GL copies and images included).
 //   voxray_bench SCENE --renderer cpu|gl [--frames N] [--warmup N] [--size WxH] [--threads N] [--set K=V]...
+//                [--without skipping|cell-mask|y-pairs]... [--simd-target NAME]
+// --without and --simd-target switch one technique of the CPU renderer off, for the ablation
+// (bench/ablation.py): the bricks' leaps and the cell mask (skipping), the cell mask alone,
+// the y-pair copy, or the widest instruction set (NAME: one of simdTargetNames()).
 #include <algorithm>
 #include <chrono>
 #include <fstream>
@@ -48,7 +52,8 @@ double residentMiB(const std::string& field) {
 int main(int argc, char** argv) {
   CLI::App app{"voxray_bench"};
   std::string scene_path, renderer = "cpu", size, output;
-  std::vector<std::string> settings;
+  std::vector<std::string> settings, without;
+  std::string simd_target;
   int frames = 7, warmup = 1, threads = 0;
   app.add_option("SCENE", scene_path)->required();
   app.add_option("--renderer", renderer)->check(CLI::IsMember({"cpu", "gl"}));
@@ -58,6 +63,8 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads);
   app.add_option("--set", settings);
   app.add_option("-o,--output", output, "PNG of the last frame");
+  app.add_option("--without", without)->check(CLI::IsMember({"skipping", "cell-mask", "y-pairs"}));
+  app.add_option("--simd-target", simd_target);
   CLI11_PARSE(app, argc, argv);
   try {
     bench::appendSizeSettings(size, settings);
@@ -66,6 +73,14 @@ int main(int argc, char** argv) {
     resolveTransferFunction(scene.tf);
     TransferTable table = bakeTransferFunction(scene.tf, volume.range);
     RenderParams params = makeRenderParams(scene, volume);
+    auto off = [&](const char* technique) { return std::find(without.begin(), without.end(), technique) != without.end(); };
+    if (off("skipping")) params.mode.w = 0;
+    const std::vector<std::string> simd_targets = simdTargetNames();  // before any is forced
+    if (!simd_target.empty() && !forceSimdTarget(simd_target)) {
+      std::string known;
+      for (const std::string& name : simd_targets) known += " " + name;
+      throw Error("--simd-target " + simd_target + ": not one of this build and processor's:" + known);
+    }
 
     std::unique_ptr<EglContext> context;
     std::unique_ptr<GlRenderer> gl;
@@ -85,7 +100,8 @@ int main(int argc, char** argv) {
     // (the y-pair copy here, the brick grid in the warm-up frame) is not timed; every frame
     // still sets the TF, with its occupancy map.
     CpuRenderer cpu(volume);
-    if (renderer == "cpu") cpu.prepareForManyFrames(threads);
+    if (renderer == "cpu" && !off("y-pairs")) cpu.prepareForManyFrames(threads);
+    cpu.useCellMask(!off("cell-mask"));
     std::vector<double> ms;
     std::uint64_t samples = 0;
     int used_threads = 1;
@@ -132,6 +148,9 @@ int main(int argc, char** argv) {
     if (peak_rss_mib - rss_now_mib < 0.5) out["peak_private_mib"] = peak_rss_mib - rss_file_mib;
     out["gl_context_mib"] = gl_context_mib;
     out["gl_renderer"] = gl_renderer;
+    out["simd_target"] = simdTargetName();
+    out["simd_targets"] = simd_targets;
+    out["without"] = without;
     std::cout << out.dump() << "\n";
   } catch (const Error& e) {
     std::cerr << "voxray_bench: error: " << e.what() << "\n";

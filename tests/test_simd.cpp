@@ -144,6 +144,21 @@ TEST(Simd, ReportsItsTarget) {
   EXPECT_FALSE(simdSupports(makeVolume({4, 4, 4}, ScalarType::f64)));
 }
 
+// The ablation's switch (bench/ablation.py): each target by its name, then the normal choice.
+TEST(Simd, DispatchesToANamedTargetAndBack) {
+  const std::vector<std::string> names = simdTargetNames();
+  ASSERT_FALSE(names.empty());
+  EXPECT_EQ(names.front(), simdTargetName()) << "the best one is the normal choice";
+  for (const std::string& name : names) {
+    ASSERT_TRUE(forceSimdTarget(name));
+    EXPECT_EQ(name, simdTargetName());
+  }
+  EXPECT_FALSE(forceSimdTarget("no such target"));
+  EXPECT_EQ(names.back(), simdTargetName()) << "an unknown name changes nothing";
+  ASSERT_TRUE(forceSimdTarget(""));
+  EXPECT_EQ(names.front(), simdTargetName());
+}
+
 namespace {
 
 // A smooth field with gradients in every direction, stored as T, and the same values as
@@ -859,17 +874,21 @@ TEST(Simd, TheCellMaskChangesNoPicture) {
     const TransferTable table = bakeTransferFunction(s.tf, v.range);
     for (bool prepared : {false, true}) {
       SCOPED_TRACE(testing::Message() << scalarTypeName(v.type) << " mode " << int(c.mode) << " prepared " << prepared);
-      CpuRenderer with(v), without(v);
-      if (prepared) with.prepareForManyFrames(), without.prepareForManyFrames();
+      // Skipping by bricks and cells; by bricks alone (the ablation's switch); not at all.
+      CpuRenderer with(v), bricks_only(v), without(v);
+      if (prepared) with.prepareForManyFrames(), bricks_only.prepareForManyFrames(), without.prepareForManyFrames();
+      bricks_only.useCellMask(false);
       params.mode.w = 1;
-      const Image a = renderCpu(with, params, table);
+      const Image a = renderCpu(with, params, table), by_bricks = renderCpu(bricks_only, params, table);
       params.mode.w = 0;
       const Image b = renderCpu(without, params, table);
       // Runs split at other samples composite in other groups of lanes: a rounding apart.
-      float largest = 0.0f;
-      for (std::size_t i = 0; i < a.pixels.size(); ++i)
-        for (int ch = 0; ch < 4; ++ch) largest = std::max(largest, std::abs(a.pixels[i][ch] - b.pixels[i][ch]));
-      EXPECT_LT(largest, 1e-5f);
+      for (const Image* other : {&b, &by_bricks}) {
+        float largest = 0.0f;
+        for (std::size_t i = 0; i < a.pixels.size(); ++i)
+          for (int ch = 0; ch < 4; ++ch) largest = std::max(largest, std::abs(a.pixels[i][ch] - other->pixels[i][ch]));
+        EXPECT_LT(largest, 1e-5f) << (other == &b ? "without skipping" : "by bricks alone");
+      }
       EXPECT_GT(litPixels(a), 150) << "the volume must show";
     }
   }

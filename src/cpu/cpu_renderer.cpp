@@ -1142,8 +1142,8 @@ void CpuRenderer::setTransferFunction(const TransferTable& tf, const RenderParam
   // Within the bricks kept, the cells that can hold a visible value (composite) or one at or
   // above the iso value. Built again only when that interval changes (not for a new colour).
   const int mode = params.mode.x;
-  if (params.mode.w != 0 && (mode == kModeComposite || mode == kModeIsosurface) && params.mode.y != kInterpNearest &&
-      cellMaskSupports(volume_) && simdSupports(volume_)) {  // only the vectorised kernels read it
+  if (use_cell_mask_ && params.mode.w != 0 && (mode == kModeComposite || mode == kModeIsosurface) &&
+      params.mode.y != kInterpNearest && cellMaskSupports(volume_) && simdSupports(volume_)) {  // only the vectorised kernels read it
     const glm::dvec2 values = mode == kModeComposite ? visibleValues(tf_step_, visible_cells_) : atOrAbove(params.march.w);
     if (cell_mask_.empty() || values != cell_mask_values_) cell_mask_ = cellMask(volume_, values.x, values.y, threads);
     cell_mask_values_ = values;

@@ -64,6 +64,10 @@ class CpuRenderer {
   // renderCpu for a picture of several progressive frames. Until then the sampler reads the
   // volume itself, with the same numbers. On `threads` threads, as addFrame counts them.
   void prepareForManyFrames(int threads = 0);
+  // For the benchmark's ablation (bench/ablation.py): with false, the next setTransferFunction
+  // builds no cell mask, so the kernels test no cells and compact nothing; the bricks are still
+  // leapt over. The picture is the same.
+  void useCellMask(bool use) { use_cell_mask_ = use; }
 
  private:
   // The brick grid that params' mode skips by: grid_ for composite, isosurface and average,
@@ -85,6 +89,7 @@ class CpuRenderer {
   CellMask cell_mask_;  // composite and isosurface: the cells that can hold a value that shows
   glm::dvec2 cell_mask_values_{0.0};  // the interval of values it was built for
   bool compact_by_cell_mask_ = false;  // the composite kernel compacts its samples by it (setTransferFunction)
+  bool use_cell_mask_ = true;
 };
 
 // One whole picture: the mean of params' progressive frames (one frame without jitter).

@@ -1364,14 +1364,51 @@ bool simdPrefersPlainLoads() {
 #endif
 }
 
+namespace {
+// Dispatches to `targets` alone (0: every supported one again).
+void dispatchTo(std::int64_t targets) {
+  hwy::SetSupportedTargetsForTest(targets);
+  hwy::GetChosenTarget().Update(hwy::SupportedTargets());
+}
+}  // namespace
+
 void forEachSimdTarget(const std::function<void(const char* target)>& body) {
   for (std::int64_t target : hwy::SupportedAndGeneratedTargets()) {
-    hwy::SetSupportedTargetsForTest(target);
-    hwy::GetChosenTarget().Update(hwy::SupportedTargets());
+    dispatchTo(target);
     body(hwy::TargetName(target));
   }
+  dispatchTo(0);
+}
+
+namespace {
+// The targets compiled that the processor supports, best first, whichever one is forced now
+// (while one is, Highway reports that one alone).
+std::vector<std::int64_t> compiledAndSupportedTargets() {
+  const std::int64_t now = hwy::SupportedTargets();
   hwy::SetSupportedTargetsForTest(0);
-  hwy::GetChosenTarget().Update(hwy::SupportedTargets());
+  std::vector<std::int64_t> targets = hwy::SupportedAndGeneratedTargets();
+  hwy::SetSupportedTargetsForTest(now);
+  return targets;
+}
+}  // namespace
+
+bool forceSimdTarget(const std::string& name) {
+  if (name.empty()) {
+    dispatchTo(0);
+    return true;
+  }
+  for (std::int64_t target : compiledAndSupportedTargets())
+    if (name == hwy::TargetName(target)) {
+      dispatchTo(target);
+      return true;
+    }
+  return false;
+}
+
+std::vector<std::string> simdTargetNames() {
+  std::vector<std::string> names;
+  for (std::int64_t target : compiledAndSupportedTargets()) names.emplace_back(hwy::TargetName(target));
+  return names;
 }
 
 }  // namespace voxray

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "core/render_params.h"
@@ -244,5 +245,11 @@ bool simdPrefersPlainLoads();
 // For tests: runs `body` once with the dispatcher forced to each instruction set this
 // processor supports (e.g. AVX-512, AVX2, SSE4), then restores the normal choice.
 void forEachSimdTarget(const std::function<void(const char* target)>& body);
+// For the benchmark's ablation (bench/ablation.py): dispatches to the named instruction set
+// alone from now on (one of simdTargetNames(): those compiled that this processor supports,
+// best first, e.g. AVX3, AVX2, SSE4, SSSE3, SCALAR), or with "" to the normal choice again;
+// false, and no change, for another name.
+bool forceSimdTarget(const std::string& name);
+std::vector<std::string> simdTargetNames();
 
 }  // namespace voxray
