@@ -76,8 +76,10 @@ def pack(args):
     lists = Path("/tmp/voxray-device-apt")
     (lists / "partial").mkdir(parents=True, exist_ok=True)
     apt = ["-oAPT::Architecture=amd64", "-oAPT::Architectures=amd64", f"-oDir::State::Lists={lists}"]
-    subprocess.run(["apt-get", *apt, "-qq", "update"], check=True)
-    subprocess.run(["apt-get", *apt, "-qq", "download", *GL_DEBS], cwd=PACK / "gl", check=True)
+    for step in (["update"], ["download", *GL_DEBS]):
+        if subprocess.run(["apt-get", *apt, "-qq", *step], cwd=PACK / "gl").returncode != 0:
+            fail(f"apt-get {step[0]} failed: the GL dispatch libraries ({', '.join(GL_DEBS)}) come from "
+                 "this machine's Debian mirror")
     size = sum(f.stat().st_size for f in PACK.rglob("*") if f.is_file())
     print(f"packed {PACK} ({size / 2**20:.1f} MiB; the device tool carries at most 64 MiB with the tree)")
     print("device tool: run with carry [\".device\"], timeout_s 420, command:")

@@ -131,7 +131,7 @@ int main(int argc, char** argv) {
     // The private part of the peak: resident pages less those mapped from files (the
     // libraries' code and read-only data: llvmpipe's LLVM alone is most of a GL row's),
     // which are shared with every process that maps them and which the kernel can drop
-    // and read again. Exact only when the peak is now; the driver leaves it out otherwise.
+    // and read again. Exact only while the peak is still resident, so left out otherwise.
     const double rss_now_mib = residentMiB("VmRSS"), rss_file_mib = residentMiB("RssFile");
     if (!output.empty()) writePngAtomic(output, last.width, last.height, toRgba8(last));
     std::vector<double> sorted = ms;
