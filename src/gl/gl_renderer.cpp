@@ -292,8 +292,19 @@ Image GlRenderer::render(const RenderParams& params, GlStats* stats) {
   Image image(s.width, s.height);
   glGetTextureImage(s.color, 0, GL_RGBA, GL_FLOAT, GLsizei(image.pixels.size() * sizeof(glm::vec4)),
                     image.pixels.data());
-  std::vector<GLuint> counts(std::size_t(s.width) * s.height);
-  glGetNamedBufferSubData(s.sample_buffer, 0, GLsizeiptr(counts.size() * sizeof(GLuint)), counts.data());
+  // The samples summed from the mapped buffer rather than from a copy, which beside the image
+  // added 4 bytes a pixel to the peak (4 MiB at 1024²).
+  std::uint64_t samples = 0;
+  if (stats) {
+    glMemoryBarrier(GL_BUFFER_UPDATE_BARRIER_BIT);  // the shaders' counts, for a read through a mapping
+    const std::size_t pixels = std::size_t(s.width) * s.height;
+    const auto* counts = static_cast<const GLuint*>(
+        glMapNamedBufferRange(s.sample_buffer, 0, GLsizeiptr(pixels * sizeof(GLuint)), GL_MAP_READ_BIT));
+    if (counts) {
+      for (std::size_t i = 0; i < pixels; ++i) samples += counts[i];
+      glUnmapNamedBuffer(s.sample_buffer);
+    }
+  }
   GLenum error = glGetError();
   if (error != GL_NO_ERROR) throw Error("OpenGL: rendering failed (GL error " + std::to_string(error) + ")");
   const std::size_t w = std::size_t(s.width);
@@ -303,8 +314,7 @@ Image GlRenderer::render(const RenderParams& params, GlStats* stats) {
   for (glm::vec4& pixel : image.pixels) pixel /= float(frames);
   if (stats) {
     stats->ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-    stats->samples = 0;
-    for (GLuint c : counts) stats->samples += c;
+    stats->samples = samples;
   }
   return image;
 }
