@@ -1370,17 +1370,6 @@ void dispatchTo(std::int64_t targets) {
   hwy::SetSupportedTargetsForTest(targets);
   hwy::GetChosenTarget().Update(hwy::SupportedTargets());
 }
-}  // namespace
-
-void forEachSimdTarget(const std::function<void(const char* target)>& body) {
-  for (std::int64_t target : hwy::SupportedAndGeneratedTargets()) {
-    dispatchTo(target);
-    body(hwy::TargetName(target));
-  }
-  dispatchTo(0);
-}
-
-namespace {
 // The targets compiled that the processor supports, best first, whichever one is forced now
 // (while one is, Highway reports that one alone).
 std::vector<std::int64_t> compiledAndSupportedTargets() {
@@ -1391,6 +1380,14 @@ std::vector<std::int64_t> compiledAndSupportedTargets() {
   return targets;
 }
 }  // namespace
+
+void forEachSimdTarget(const std::function<void(const char* target)>& body) {
+  for (std::int64_t target : compiledAndSupportedTargets()) {
+    dispatchTo(target);
+    body(hwy::TargetName(target));
+  }
+  dispatchTo(0);
+}
 
 bool forceSimdTarget(const std::string& name) {
   if (name.empty()) {
