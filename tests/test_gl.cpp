@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <array>
 #include <filesystem>
 
 #include "core/error.h"
@@ -154,6 +155,40 @@ TEST_F(Gl, MipWalksOnThroughTheBricksOfTheEdgeShell) {
   for (std::size_t i = 0; i < cpu.size(); i += 4) bright += cpu[i] > 200;
   ASSERT_GT(bright, 10) << "the grazing rays must reach the bright stretch";
   EXPECT_GE(psnr(cpu, toRgba8(renderGl(v, s))), 40.0);
+}
+
+// The brick walk of MIP and MinIP takes each sample once at most: the brightest brick's samples
+// first, then every other brick's that can pass, never those again. On a checkerboard of 0 and 100
+// every brick's range spans 0-100 while the filtered samples between the voxel centres stay inside
+// it, so no brick can be left out: with skipping the shader must take exactly the samples it takes
+// without, and give the same picture. (Folding the brightest brick's samples a second time costs no
+// pixel, only time.) The outer layer is 50, so that no sample clamped at a corner reads 0 or 100
+// and stops its ray at the volume's extreme.
+TEST_F(Gl, MipAndMinipBrickWalksTakeEachSampleOnce) {
+  const std::array<std::int64_t, 3> dims = {40, 36, 30};
+  Volume v = proceduralVolume(dims, [&](int i, int j, int k) {
+    const bool outer = i == 0 || j == 0 || k == 0 || i == dims[0] - 1 || j == dims[1] - 1 || k == dims[2] - 1;
+    return outer ? 50.0f : (i + j + k) % 2 ? 100.0f : 0.0f;
+  });
+  Scene s;
+  s.tf.range = glm::dvec2(0.0, 100.0);
+  s.image.width = s.image.height = 24;
+  s.camera.position = {-80.0, -60.0, 50.0};  // oblique, so that samples rarely hit a voxel centre
+  s.camera.target = {20.0, 18.0, 15.0};
+  for (RenderMode mode : {RenderMode::mip, RenderMode::minip}) {
+    s.render.mode = mode;
+    TransferTable table = bakeTransferFunction(s.tf, v.range);
+    RenderParams params = makeRenderParams(s, v);
+    renderer_->setVolume(v);
+    renderer_->setTransferFunction(table, params);
+    GlStats walked, every;
+    const auto with_walk = toRgba8(renderer_->render(params, &walked));
+    params.mode.w = 0;  // no skipping: every sample of every ray
+    const auto without = toRgba8(renderer_->render(params, &every));
+    ASSERT_GT(every.samples, std::uint64_t(s.image.width * s.image.height)) << renderModeName(mode);
+    EXPECT_EQ(walked.samples, every.samples) << renderModeName(mode);
+    EXPECT_EQ(with_walk, without) << renderModeName(mode);
+  }
 }
 
 TEST_F(Gl, BeerLambertThroughConstantBlock) {

@@ -389,16 +389,25 @@ vec4 reduce(float j) {
     int firstBegin = sampleAtOrPast(tBegin, j, n), firstEnd = sampleAtOrPast(tEnd, j, n);  // taken first
     bool goOn = foldSamples(firstBegin, firstEnd, j, lo, hi, sum, skipped);
     // Then front to back, brick by brick: the samples of each brick that can still pass the
-    // running extreme, less those taken first (the brick's samples before them, then after).
-    // A sample that rounding gives to a neighbour lies within the brick's one-voxel apron,
-    // which its range covers.
-    for (BrickWalk w = walkStart(j); goOn; walkOn(w)) {
-      if (extremeKey(w.brick, mip) > (mip ? hi : -lo)) {
-        int begin = sampleAtOrPast(w.tEnter, j, n), end = sampleAtOrPast(w.tExit, j, n);
-        goOn = foldSamples(begin, min(end, firstBegin), j, lo, hi, sum, skipped) &&
-               foldSamples(max(begin, firstEnd), end, j, lo, hi, sum, skipped);
+    // running extreme, less those taken first. The bricks' sample ranges follow each other
+    // without overlap, so only the brick taken first begins inside [firstBegin, firstEnd), and
+    // its range then ends there: one loop a brick. (Two, for the samples before and after that
+    // range, of which one is always empty, took 1.16x the time of the chest MIP on llvmpipe and
+    // 1.4x the brain's: an empty loop is not free there.) A sample that rounding gives to a
+    // neighbour lies within the brick's one-voxel apron, which its range covers.
+    // The bricks that cannot pass are walked over by a loop of their own that takes no sample:
+    // with the sample loop in the loop over every brick, llvmpipe ran it in every brick.
+    for (BrickWalk w = walkStart(j); goOn;) {
+      bool passes = extremeKey(w.brick, mip) > (mip ? hi : -lo);
+      while (!passes && !w.last) {
+        walkOn(w);
+        passes = extremeKey(w.brick, mip) > (mip ? hi : -lo);
       }
+      int begin = sampleAtOrPast(w.tEnter, j, n), end = passes ? sampleAtOrPast(w.tExit, j, n) : begin;
+      if (begin >= firstBegin && begin < firstEnd) begin = firstEnd;
+      goOn = foldSamples(begin, end, j, lo, hi, sum, skipped);
       if (w.last) break;
+      walkOn(w);
     }
   } else {
     foldSamples(0, n, j, lo, hi, sum, skipped);
@@ -422,7 +431,7 @@ vec4 isosurface(float j) {
   float iso = P.march.w;
   float tPrev = g_t0;
   int n = sampleCount(j);
-  float tHit = -1.0;
+  float tHit = -1.0, tAbove = -1.0;
   if (valueExact(g_origin + tPrev * g_dir) >= iso) {
     tHit = g_t0;
   } else {
@@ -442,10 +451,13 @@ vec4 isosurface(float j) {
       if (valueExact(pos) >= iso) {
         // The previous lattice sample (taken or skipped: both lie below iso) brackets the hit.
         if (k > 0) tPrev = sampleT(k - 1, j);
-        tHit = bisect(tPrev, t, iso);
+        tAbove = t;
         break;
       }
     }
+    // Refined after the loop: inside it the bisection's loop cost the search a pass in every
+    // sample on llvmpipe, where no lane needed it (see reduce() on empty loops).
+    if (tAbove >= 0.0) tHit = bisect(tPrev, tAbove, iso);
   }
   if (tHit < 0.0) return vec4(0.0);
   vec3 rgb = lookup(u_tf, iso).rgb;
