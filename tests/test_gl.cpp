@@ -2,9 +2,9 @@
 // through headless EGL (llvmpipe here and in CI; the GPU driver on a GPU machine).
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
-#include <array>
 #include <filesystem>
 
 #include "core/error.h"
