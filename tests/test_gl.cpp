@@ -39,13 +39,15 @@ class Gl : public ::testing::Test {
   void SetUp() override {
     if (!renderer_) GTEST_SKIP() << "no headless OpenGL 4.5: " << skip_reason_;
   }
-  static Image renderGl(const Volume& v, const Scene& s) {
+  // Uploads the volume and the scene's TF; the parameters to render them with.
+  static RenderParams uploadScene(const Volume& v, const Scene& s) {
     TransferTable table = bakeTransferFunction(s.tf, v.range);
     RenderParams params = makeRenderParams(s, v);
     renderer_->setVolume(v);
     renderer_->setTransferFunction(table, params);
-    return renderer_->render(params);
+    return params;
   }
+  static Image renderGl(const Volume& v, const Scene& s) { return renderer_->render(uploadScene(v, s)); }
   static inline EglContext* context_ = nullptr;
   static inline GlRenderer* renderer_ = nullptr;
   static inline std::string skip_reason_;
@@ -177,10 +179,7 @@ TEST_F(Gl, MipAndMinipBrickWalksTakeEachSampleOnce) {
   s.camera.target = {20.0, 18.0, 15.0};
   for (RenderMode mode : {RenderMode::mip, RenderMode::minip}) {
     s.render.mode = mode;
-    TransferTable table = bakeTransferFunction(s.tf, v.range);
-    RenderParams params = makeRenderParams(s, v);
-    renderer_->setVolume(v);
-    renderer_->setTransferFunction(table, params);
+    RenderParams params = uploadScene(v, s);
     GlStats walked, every;
     const auto with_walk = toRgba8(renderer_->render(params, &walked));
     params.mode.w = 0;  // no skipping: every sample of every ray

@@ -353,6 +353,8 @@ float extremeKey(ivec3 brick, bool mip) {
   vec2 range = texelFetch(u_brickRange, brick, 0).rg;
   return mip ? range.y : -range.x;
 }
+// Whether a brick's samples can still raise the running maximum (MIP) or lower the minimum.
+bool canChange(ivec3 brick, bool mip, float lo, float hi) { return extremeKey(brick, mip) > (mip ? hi : -lo); }
 
 // [tBegin, tEnd): the ray's brick with the largest key (the first of equal ones).
 void brightestBrick(float j, bool mip, out float tBegin, out float tEnd) {
@@ -388,20 +390,19 @@ vec4 reduce(float j) {
     brightestBrick(j, mip, tBegin, tEnd);
     int firstBegin = sampleAtOrPast(tBegin, j, n), firstEnd = sampleAtOrPast(tEnd, j, n);  // taken first
     bool goOn = foldSamples(firstBegin, firstEnd, j, lo, hi, sum, skipped);
-    // Then front to back, brick by brick: the samples of each brick that can still pass the
-    // running extreme, less those taken first. The bricks' sample ranges follow each other
-    // without overlap, so only the brick taken first begins inside [firstBegin, firstEnd), and
-    // its range then ends there: one loop a brick. (Two, for the samples before and after that
-    // range, of which one is always empty, took 1.16x the time of the chest MIP on llvmpipe and
-    // 1.4x the brain's: an empty loop is not free there.) A sample that rounding gives to a
-    // neighbour lies within the brick's one-voxel apron, which its range covers.
-    // The bricks that cannot pass are walked over by a loop of their own that takes no sample:
-    // with the sample loop in the loop over every brick, llvmpipe ran it in every brick.
+    // Then front to back, brick by brick: the samples of each brick that can still change the
+    // result, less those taken first. A sample that rounding gives to a neighbour lies within
+    // the brick's one-voxel apron, which its range covers. On llvmpipe a loop costs its body
+    // in every pass of the loop around it, even where no lane runs it (docs/RENDERING.md), so:
+    // the bricks that cannot change it are walked over by a loop of their own that takes no
+    // sample, and a passing brick's samples are one loop. The bricks' sample ranges follow each
+    // other without overlap, so only the brick taken first begins inside [firstBegin, firstEnd),
+    // and its range then ends there.
     for (BrickWalk w = walkStart(j); goOn;) {
-      bool passes = extremeKey(w.brick, mip) > (mip ? hi : -lo);
+      bool passes = canChange(w.brick, mip, lo, hi);
       while (!passes && !w.last) {
         walkOn(w);
-        passes = extremeKey(w.brick, mip) > (mip ? hi : -lo);
+        passes = canChange(w.brick, mip, lo, hi);
       }
       int begin = sampleAtOrPast(w.tEnter, j, n), end = passes ? sampleAtOrPast(w.tExit, j, n) : begin;
       if (begin >= firstBegin && begin < firstEnd) begin = firstEnd;
@@ -431,7 +432,7 @@ vec4 isosurface(float j) {
   float iso = P.march.w;
   float tPrev = g_t0;
   int n = sampleCount(j);
-  float tHit = -1.0, tAbove = -1.0;
+  float tHit = -1.0;
   if (valueExact(g_origin + tPrev * g_dir) >= iso) {
     tHit = g_t0;
   } else {
@@ -451,13 +452,13 @@ vec4 isosurface(float j) {
       if (valueExact(pos) >= iso) {
         // The previous lattice sample (taken or skipped: both lie below iso) brackets the hit.
         if (k > 0) tPrev = sampleT(k - 1, j);
-        tAbove = t;
+        tHit = t;
         break;
       }
     }
-    // Refined after the loop: inside it the bisection's loop cost the search a pass in every
-    // sample on llvmpipe, where no lane needed it (see reduce() on empty loops).
-    if (tAbove >= 0.0) tHit = bisect(tPrev, tAbove, iso);
+    // [tPrev, tHit] refined after the loop: inside it the bisection's loop cost the search a
+    // pass in every sample on llvmpipe, where no lane needed it (see reduce()).
+    if (tHit >= 0.0) tHit = bisect(tPrev, tHit, iso);
   }
   if (tHit < 0.0) return vec4(0.0);
   vec3 rgb = lookup(u_tf, iso).rgb;
