@@ -190,6 +190,38 @@ TEST_F(Gl, MipAndMinipBrickWalksTakeEachSampleOnce) {
   }
 }
 
+// GL composite samples in one loop and shades in another: the sampling loop stops for every
+// lane run together with one whose sample shows, wherever each is (docs/RENDERING.md), and each
+// lane goes on from there. On noise in a band of the TF, between empty bricks, neighbouring rays
+// show at different samples and are stopped on transparent samples and on brick skips all the
+// time; each must still take its samples once, in order, as the CPU does.
+TEST_F(Gl, CompositeLanesStoppedByTheirNeighboursTakeEachSampleOnce) {
+  Volume v = proceduralVolume({48, 40, 32}, [](int i, int j, int k) {
+    if ((i / 8 + j / 8 + k / 8) % 2 == 0) return 0.0f;  // empty bricks in a checkerboard
+    std::uint32_t h = std::uint32_t(i) * 73856093u ^ std::uint32_t(j) * 19349663u ^ std::uint32_t(k) * 83492791u;
+    h ^= h >> 13;
+    h *= 0x5bd1e995u;
+    h ^= h >> 15;
+    return float(h % 256u);
+  });
+  Scene s;
+  s.tf.range = glm::dvec2(0.0, 255.0);
+  s.tf.opacity_points = {{0.0, 0.0}, {140.0, 0.0}, {150.0, 0.1}, {170.0, 0.1}, {180.0, 0.0}, {255.0, 0.0}};
+  s.shading.enabled = true;
+  s.image.width = s.image.height = 40;
+  s.camera.position = {-60.0, -50.0, 70.0};
+  s.camera.target = {24.0, 20.0, 16.0};
+  RenderParams params = makeRenderParams(s, v);
+  TransferTable table = bakeTransferFunction(s.tf, v.range);
+  RenderStats cpu_stats;
+  auto cpu = toRgba8(renderCpu(v, params, table, 0, &cpu_stats));
+  GlStats gl_stats;
+  auto gl = toRgba8(renderer_->render(uploadScene(v, s), &gl_stats));
+  ASSERT_GT(cpu_stats.samples, std::uint64_t(20 * s.image.width * s.image.height));
+  EXPECT_NEAR(double(gl_stats.samples), double(cpu_stats.samples), 0.001 * double(cpu_stats.samples));
+  EXPECT_GE(psnr(cpu, gl), 40.0);
+}
+
 TEST_F(Gl, BeerLambertThroughConstantBlock) {
   Volume v = proceduralVolume({16, 8, 8}, [](int, int, int) { return 1.0f; });
   Scene s;

@@ -552,10 +552,10 @@ TEST(OddVolumes, TinyStepIsCappedWithOneWarning) {
   RenderStats stats;
   Image img = render(v, s, 1, &stats);
   // The 4 voxels along x at the raised step (float arithmetic: within a few samples).
-  static_assert(kMaxSamplesPerRay < 65535, "llvmpipe ends a shader loop after 65535 iterations");
+  static_assert(2 * kMaxSamplesPerRay < 65535, "llvmpipe ends a shader's loops after 65535 passes, GL composite takes two a sample");
   const double along_x = 4.0 / (chord / double(kMaxSamplesPerRay));
   EXPECT_NEAR(double(stats.samples), along_x, 4.0);
-  EXPECT_NEAR(img.at(0, 0).a, 1.0 - std::pow(0.5, 4.0), 2e-3);  // a constant block, in 42 000 float steps
+  EXPECT_NEAR(img.at(0, 0).a, 1.0 - std::pow(0.5, 4.0), 2e-3);  // a constant block, in 21 000 float steps
   if (glRenderer()) {
     GlStats gl_stats;
     renderGl(v, s, &gl_stats);

@@ -42,10 +42,11 @@ struct alignas(16) RenderParams {
 
 // The most samples a ray takes: a step shorter than the volume box's longest diagonal
 // divided by this is raised to it (with a warning), so that a tiny render.step on a long,
-// thin box cannot stall a render. Below 65 535 because Mesa's llvmpipe ends a shader loop
-// after that many iterations: a longer ray would stop early on GL and the renderers would
-// disagree.
-inline constexpr int kMaxSamplesPerRay = 60000;
+// thin box cannot stall a render. Mesa's llvmpipe ends a shader's loops after 65 535 passes
+// in all (one count for every loop of an invocation), and GL composite makes up to two passes
+// a sample (one to sample, one to shade; docs/RENDERING.md), so below half of that with room
+// for the brick skips: a longer ray would stop early on GL and the renderers would disagree.
+inline constexpr int kMaxSamplesPerRay = 30000;
 // Bytes per pixel a picture may need at once, an upper bound for both renderers: GL holds
 // its RGBA32F target, the rows read back and the image (16 bytes each) and two 4-byte
 // sample counters (56); the CPU the image and its 8- or 16-bit copy for the file (24). A

@@ -1,4 +1,6 @@
 #version 450 core
+#extension GL_ARB_shader_ballot : enable
+#extension GL_ARB_gpu_shader_int64 : enable
 // voxray ray marcher: DESIGN.md §5, the same contract as src/cpu/cpu_renderer.cpp.
 //
 // What this shader relies on (keep in step with the CPU marcher):
@@ -220,31 +222,60 @@ vec3 shade(vec3 color, vec3 p, float t, bool exact) {
   return color * (P.shadingTerms.x + P.shadingTerms.y * diffuse) * light + P.shadingTerms.z * specular * light;
 }
 
+// Whether b holds in any of the invocations that run together with this one (on llvmpipe the
+// lanes of one vector), or where the driver has no ballot, in this one. Written as a count of
+// lanes against the lanes running: `ballotARB(b) != 0`, `findLSB` of the ballot and
+// `anyInvocationARB(b)` give the same answers, but with them llvmpipe 22.3 ran composite()
+// 2.4-2.9x slower (the same passes; docs/RENDERING.md).
+#if defined(GL_ARB_shader_ballot) && defined(GL_ARB_gpu_shader_int64)
+int lanesWith(bool b) {
+  uvec2 lanes = unpackUint2x32(ballotARB(b));
+  return bitCount(lanes.x) + bitCount(lanes.y);
+}
+bool anyLane(bool b) { return lanesWith(b) >= min(1, lanesWith(true)); }
+#else
+bool anyLane(bool b) { return b; }
+#endif
+
+// Front to back. A shaded sample's gradient is six more filtered fetches; under lane masks
+// (llvmpipe) shading inside the sample loop costs them in every pass, for samples that are
+// transparent or skipped too. So the inner loop only samples, and stops in the pass where a
+// sample shows in any lane; the others stop with it wherever they are, and every lane then
+// goes on from there. A pass costs the six fetches only where some lane's sample shows.
 vec4 composite(float j) {
   int n = sampleCount(j);
   vec3 color = vec3(0.0);
   float alpha = 0.0;
   bool shading = P.shadingControl.w != 0.0, skipping = P.mode.w != 0;
   float brickEnd = -1.0;
-  for (int k = 0; k < n; ++k) {
-    float t = sampleT(k, j);
-    if (skipping && t >= brickEnd) {
-      int next = skipFrom(g_origin + t * g_dir, k, j, brickEnd);
+  for (int k = 0; k < n;) {
+    float t = 0.0, v = 0.0;
+    vec4 c = vec4(0.0);
+    bool shows = false;
+    while (k < n) {
+      t = sampleT(k, j);
+      int next = -1;
+      if (skipping && t >= brickEnd) next = skipFrom(g_origin + t * g_dir, k, j, brickEnd);
       if (next >= 0) {
-        k = next - 1;
-        continue;
+        k = next;
+      } else {
+        ++g_samples;
+        v = sampleAt(t);
+        c = lookup(u_tfStep, v);
+        shows = c.a > 0.0;
+        if (!shows) ++k;
       }
+      if (anyLane(shows)) break;
     }
-    ++g_samples;
-    float v = sampleAt(t);
-    vec4 c = lookup(u_tfStep, v);
-    if (c.a <= 0.0) continue;
-    vec3 rgb = c.rgb;
-    if (shading && v >= P.shadingControl.x) rgb = shade(rgb, g_origin + t * g_dir, t, false);
-    float w = (1.0 - alpha) * c.a;
-    color += w * rgb;
-    alpha += w;
-    if (alpha >= P.march.x) break;
+    if (shows) {  // sample k
+      vec3 rgb = c.rgb;
+      if (shading && v >= P.shadingControl.x) rgb = shade(rgb, g_origin + t * g_dir, t, false);
+      float w = (1.0 - alpha) * c.a;
+      color += w * rgb;
+      alpha += w;
+      ++k;
+      if (alpha >= P.march.x) break;
+    }
   }
   return vec4(color, alpha);
 }
