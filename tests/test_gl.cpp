@@ -192,12 +192,14 @@ TEST_F(Gl, MipAndMinipBrickWalksTakeEachSampleOnce) {
 
 // GL composite samples in one loop and shades in another: the sampling loop stops for every
 // lane run together with one whose sample shows, wherever each is (docs/RENDERING.md), and each
-// lane goes on from there. On noise in a band of the TF, between empty bricks, neighbouring rays
-// show at different samples and are stopped on transparent samples and on brick skips all the
-// time; each must still take its samples once, in order, as the CPU does.
+// lane goes on from there. On noise in a band of the TF, in slabs 15 voxels thick with 17 empty
+// voxels between them (the brick of x 16-23 is left out, its apron clear of the noise, which ends
+// at x 14), neighbouring rays show at different samples and are stopped on transparent samples
+// and on brick skips all the time; each must still take its samples once, in order, as the CPU
+// does.
 TEST_F(Gl, CompositeLanesStoppedByTheirNeighboursTakeEachSampleOnce) {
-  Volume v = proceduralVolume({48, 40, 32}, [](int i, int j, int k) {
-    if ((i / 8 + j / 8 + k / 8) % 2 == 0) return 0.0f;  // empty bricks in a checkerboard
+  Volume v = proceduralVolume({64, 40, 32}, [](int i, int j, int k) {
+    if (i % 32 >= 15) return 0.0f;
     std::uint32_t h = std::uint32_t(i) * 73856093u ^ std::uint32_t(j) * 19349663u ^ std::uint32_t(k) * 83492791u;
     h ^= h >> 13;
     h *= 0x5bd1e995u;
@@ -206,18 +208,23 @@ TEST_F(Gl, CompositeLanesStoppedByTheirNeighboursTakeEachSampleOnce) {
   });
   Scene s;
   s.tf.range = glm::dvec2(0.0, 255.0);
-  s.tf.opacity_points = {{0.0, 0.0}, {140.0, 0.0}, {150.0, 0.1}, {170.0, 0.1}, {180.0, 0.0}, {255.0, 0.0}};
+  s.tf.opacity_points = {{0.0, 0.0}, {20.0, 0.0}, {30.0, 0.1}, {50.0, 0.1}, {60.0, 0.0}, {255.0, 0.0}};
   s.shading.enabled = true;
+  s.render.step = 1.5;  // long enough that a sample before a skipped brick can show
   s.image.width = s.image.height = 40;
-  s.camera.position = {-60.0, -50.0, 70.0};
-  s.camera.target = {24.0, 20.0, 16.0};
+  s.camera.position = {-50.0, -40.0, 60.0};
+  s.camera.target = {32.0, 20.0, 16.0};
   RenderParams params = makeRenderParams(s, v);
   TransferTable table = bakeTransferFunction(s.tf, v.range);
   RenderStats cpu_stats;
   auto cpu = toRgba8(renderCpu(v, params, table, 0, &cpu_stats));
-  GlStats gl_stats;
-  auto gl = toRgba8(renderer_->render(uploadScene(v, s), &gl_stats));
-  ASSERT_GT(cpu_stats.samples, std::uint64_t(20 * s.image.width * s.image.height));
+  params = uploadScene(v, s);
+  GlStats gl_stats, unskipped;
+  auto gl = toRgba8(renderer_->render(params, &gl_stats));
+  params.mode.w = 0;  // no skipping
+  renderer_->render(params, &unskipped);
+  ASSERT_GT(cpu_stats.samples, std::uint64_t(10 * s.image.width * s.image.height));
+  ASSERT_GT(unskipped.samples, gl_stats.samples + gl_stats.samples / 10);  // bricks were skipped
   EXPECT_NEAR(double(gl_stats.samples), double(cpu_stats.samples), 0.001 * double(cpu_stats.samples));
   EXPECT_GE(psnr(cpu, gl), 40.0);
 }
