@@ -250,8 +250,7 @@ vec4 composite(float j) {
   float brickEnd = -1.0;
   for (int k = 0; k < n;) {
     float t = 0.0, v = 0.0;
-    vec4 c = vec4(0.0);
-    bool shows = false;
+    vec4 c = vec4(0.0);  // stays transparent through a skip
     while (k < n) {
       t = sampleT(k, j);
       int next = -1;
@@ -262,12 +261,11 @@ vec4 composite(float j) {
         ++g_samples;
         v = sampleAt(t);
         c = lookup(u_tfStep, v);
-        shows = c.a > 0.0;
-        if (!shows) ++k;
+        if (c.a <= 0.0) ++k;
       }
-      if (anyLane(shows)) break;
+      if (anyLane(c.a > 0.0)) break;
     }
-    if (shows) {  // sample k
+    if (c.a > 0.0) {  // sample k shows
       vec3 rgb = c.rgb;
       if (shading && v >= P.shadingControl.x) rgb = shade(rgb, g_origin + t * g_dir, t, false);
       float w = (1.0 - alpha) * c.a;
