@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <random>
 
 #include "core/error.h"
 #include "gl/egl_context.h"
@@ -198,14 +199,9 @@ TEST_F(Gl, MipAndMinipBrickWalksTakeEachSampleOnce) {
 // and on brick skips all the time; each must still take its samples once, in order, as the CPU
 // does.
 TEST_F(Gl, CompositeLanesStoppedByTheirNeighboursTakeEachSampleOnce) {
-  Volume v = proceduralVolume({64, 40, 32}, [](int i, int j, int k) {
-    if (i % 32 >= 15) return 0.0f;
-    std::uint32_t h = std::uint32_t(i) * 73856093u ^ std::uint32_t(j) * 19349663u ^ std::uint32_t(k) * 83492791u;
-    h ^= h >> 13;
-    h *= 0x5bd1e995u;
-    h ^= h >> 15;
-    return float(h % 256u);
-  });
+  std::mt19937 rng(5);
+  std::uniform_int_distribution<int> noise(0, 255);
+  Volume v = proceduralVolume({64, 40, 32}, [&](int i, int, int) { return i % 32 >= 15 ? 0.0f : float(noise(rng)); });
   Scene s;
   s.tf.range = glm::dvec2(0.0, 255.0);
   s.tf.opacity_points = {{0.0, 0.0}, {20.0, 0.0}, {30.0, 0.1}, {50.0, 0.1}, {60.0, 0.0}, {255.0, 0.0}};
@@ -214,11 +210,9 @@ TEST_F(Gl, CompositeLanesStoppedByTheirNeighboursTakeEachSampleOnce) {
   s.image.width = s.image.height = 40;
   s.camera.position = {-50.0, -40.0, 60.0};
   s.camera.target = {32.0, 20.0, 16.0};
-  RenderParams params = makeRenderParams(s, v);
-  TransferTable table = bakeTransferFunction(s.tf, v.range);
   RenderStats cpu_stats;
-  auto cpu = toRgba8(renderCpu(v, params, table, 0, &cpu_stats));
-  params = uploadScene(v, s);
+  auto cpu = toRgba8(render(v, s, 0, &cpu_stats));
+  RenderParams params = uploadScene(v, s);
   GlStats gl_stats, unskipped;
   auto gl = toRgba8(renderer_->render(params, &gl_stats));
   params.mode.w = 0;  // no skipping
