@@ -668,7 +668,10 @@ struct BlinnPhong {
   VF m[9];  // gradient_to_world / (2h), column-major
   VF light[3], ambient, diffuse_k, specular_k;
   float specular, shininess;
-  BlinnPhong(DF df, const SimdComposite& s) : specular(s.specular), shininess(s.shininess) {
+  // A headlight's H is L - D = 2L exactly (Headlight: L = -D), so N·H is 2 N·L: one multiply
+  // instead of a second dot product (brain composite 0.96-0.97 of the time, docs/RENDERING.md).
+  bool headlight;
+  BlinnPhong(DF df, const SimdComposite& s) : specular(s.specular), shininess(s.shininess), headlight(s.headlight) {
     const float inverse_2h = 1.0f / (2.0f * s.gradient_h);
     for (int c = 0; c < 9; ++c) m[c] = hn::Set(df, s.gradient_to_world[c] * inverse_2h);
     for (int c = 0; c < 3; ++c) light[c] = hn::Set(df, s.light_color[c]);
@@ -699,12 +702,14 @@ struct BlinnPhong {
     for (int r = 0; r < 3; ++r) g[r] = hn::MulAdd(m[r], dx, hn::MulAdd(m[3 + r], dy, hn::Mul(m[6 + r], dz)));
     auto len = hn::Sqrt(hn::MulAdd(g[0], g[0], hn::MulAdd(g[1], g[1], hn::Mul(g[2], g[2]))));
     auto inverse = hn::IfThenElseZero(hn::Gt(len, zero), hn::Div(hn::Set(df, -1.0f), len));
-    VF n[3] = {hn::Mul(g[0], inverse), hn::Mul(g[1], inverse), hn::Mul(g[2], inverse)};
-    auto diffuse = hn::Max(hn::MulAdd(n[0], l[0], hn::MulAdd(n[1], l[1], hn::Mul(n[2], l[2]))), zero);
+    // N·L as (g·L) / -|g|: the dot beside the square root and the division rather than after them.
+    auto nl = hn::Mul(hn::MulAdd(g[0], l[0], hn::MulAdd(g[1], l[1], hn::Mul(g[2], l[2]))), inverse);
+    auto diffuse = hn::Max(nl, zero);
     auto lit = hn::MulAdd(diffuse_k, diffuse, ambient);
     auto spec = zero;
     if (specular > 0.0f) {
-      auto nh = hn::Mul(hn::MulAdd(n[0], hv[0], hn::MulAdd(n[1], hv[1], hn::Mul(n[2], hv[2]))), inv_h);
+      auto nh = headlight ? hn::Mul(nl, hn::Add(inv_h, inv_h))
+                          : hn::Mul(hn::Mul(hn::MulAdd(g[0], hv[0], hn::MulAdd(g[1], hv[1], hn::Mul(g[2], hv[2]))), inverse), inv_h);
       spec = hn::Mul(specular_k, Power(df, hn::Max(nh, zero), shininess));
     }
     for (int r = 0; r < 3; ++r) c[r] = hn::IfThenElse(shaded, hn::Mul(hn::MulAdd(c[r], lit, spec), light[r]), c[r]);
