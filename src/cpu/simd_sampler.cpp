@@ -668,9 +668,7 @@ struct BlinnPhong {
   VF m[9];  // gradient_to_world / (2h), column-major
   VF light[3], ambient, diffuse_k, specular_k;
   float specular, shininess;
-  // A headlight's H is L - D = 2L exactly (Headlight: L = -D), so N·H is 2 N·L: one multiply
-  // instead of a second dot product (brain composite 0.96-0.97 of the time, docs/RENDERING.md).
-  bool headlight;
+  bool headlight;  // L and H come from Headlight (so H = 2L: Shade)
   BlinnPhong(DF df, const SimdComposite& s) : specular(s.specular), shininess(s.shininess), headlight(s.headlight) {
     const float inverse_2h = 1.0f / (2.0f * s.gradient_h);
     for (int c = 0; c < 9; ++c) m[c] = hn::Set(df, s.gradient_to_world[c] * inverse_2h);
@@ -702,7 +700,10 @@ struct BlinnPhong {
     for (int r = 0; r < 3; ++r) g[r] = hn::MulAdd(m[r], dx, hn::MulAdd(m[3 + r], dy, hn::Mul(m[6 + r], dz)));
     auto len = hn::Sqrt(hn::MulAdd(g[0], g[0], hn::MulAdd(g[1], g[1], hn::Mul(g[2], g[2]))));
     auto inverse = hn::IfThenElseZero(hn::Gt(len, zero), hn::Div(hn::Set(df, -1.0f), len));
-    // N·L as (g·L) / -|g|: the dot beside the square root and the division rather than after them.
+    // N·L as (g·L) / -|g|: the dot beside the square root and the division rather than after
+    // them. A headlight's H is L - D = 2L exactly (Headlight: L = -D), so N·H is 2 N·L / |H|: one
+    // multiply instead of a second dot product. The two together: brain composite 0.963 of the
+    // time, chest composite 0.975 (docs/RENDERING.md).
     auto nl = hn::Mul(hn::MulAdd(g[0], l[0], hn::MulAdd(g[1], l[1], hn::Mul(g[2], l[2]))), inverse);
     auto diffuse = hn::Max(nl, zero);
     auto lit = hn::MulAdd(diffuse_k, diffuse, ambient);
