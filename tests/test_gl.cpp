@@ -49,6 +49,22 @@ class Gl : public ::testing::Test {
     return params;
   }
   static Image renderGl(const Volume& v, const Scene& s) { return renderer_->render(uploadScene(v, s)); }
+  // The scene with brick skipping on the GL renderer and the CPU: the same samples (within 0.1 %)
+  // and the same picture, where the leaps left out more than `leapt` of the samples taken
+  // (against the GL renderer without skipping) and each ray took ten samples or more on average.
+  static void expectLeapsMatchTheCpu(const Volume& v, const Scene& s, double leapt) {
+    RenderStats cpu_stats;
+    auto cpu = toRgba8(render(v, s, 0, &cpu_stats));
+    RenderParams params = uploadScene(v, s);
+    GlStats gl_stats, unskipped;
+    auto gl = toRgba8(renderer_->render(params, &gl_stats));
+    params.mode.w = 0;  // no skipping
+    renderer_->render(params, &unskipped);
+    ASSERT_GT(cpu_stats.samples, std::uint64_t(10 * s.image.width * s.image.height));
+    ASSERT_GT(double(unskipped.samples), (1.0 + leapt) * double(gl_stats.samples));
+    EXPECT_NEAR(double(gl_stats.samples), double(cpu_stats.samples), 0.001 * double(cpu_stats.samples));
+    EXPECT_GE(psnr(cpu, gl), 40.0);
+  }
   static inline EglContext* context_ = nullptr;
   static inline GlRenderer* renderer_ = nullptr;
   static inline std::string skip_reason_;
@@ -210,17 +226,28 @@ TEST_F(Gl, CompositeLanesStoppedByTheirNeighboursTakeEachSampleOnce) {
   s.image.width = s.image.height = 40;
   s.camera.position = {-50.0, -40.0, 60.0};
   s.camera.target = {32.0, 20.0, 16.0};
-  RenderStats cpu_stats;
-  auto cpu = toRgba8(render(v, s, 0, &cpu_stats));
-  RenderParams params = uploadScene(v, s);
-  GlStats gl_stats, unskipped;
-  auto gl = toRgba8(renderer_->render(params, &gl_stats));
-  params.mode.w = 0;  // no skipping
-  renderer_->render(params, &unskipped);
-  ASSERT_GT(cpu_stats.samples, std::uint64_t(10 * s.image.width * s.image.height));
-  ASSERT_GT(unskipped.samples, gl_stats.samples + gl_stats.samples / 10);  // bricks were skipped
-  EXPECT_NEAR(double(gl_stats.samples), double(cpu_stats.samples), 0.001 * double(cpu_stats.samples));
-  EXPECT_GE(psnr(cpu, gl), 40.0);
+  expectLeapsMatchTheCpu(v, s, 0.1);
+}
+
+// A shown sample directly followed by a skipped brick: slabs of 255 at x % 16 in 1 .. 6, zero
+// elsewhere, so that bricks x = 8 .. 15 of every 16 hold nothing visible even with their apron
+// (voxels 7 .. 16), and with step 2 along the rows the last sample before such a brick shows in
+// about half of the rays (jitter sets their phases). The sample after the leap must be taken
+// afresh, not the colour of the one before it blended again (the other test's volume rarely has
+// a shown sample just before a skip).
+TEST_F(Gl, CompositeTakesTheSampleAfterASkippedBrickAfresh) {
+  Volume v = proceduralVolume({64, 16, 16}, [](int i, int, int) {
+    const int x = i % 16;
+    return x >= 1 && x <= 6 ? 255.0f : 0.0f;
+  });
+  Scene s;
+  s.tf.range = glm::dvec2(0.0, 255.0);
+  s.tf.opacity_points = {{0.0, 0.0}, {20.0, 0.0}, {30.0, 0.15}, {255.0, 0.15}};
+  s.shading.enabled = true;
+  s.render.step = 2.0;
+  s.image.width = s.image.height = 32;
+  lookAlongAxis(s, v, 0, 16.0);
+  expectLeapsMatchTheCpu(v, s, 0.25);
 }
 
 TEST_F(Gl, BeerLambertThroughConstantBlock) {
