@@ -11,6 +11,7 @@
 #include <chrono>
 #include <fstream>
 #include <iostream>
+#include <optional>
 #include <sstream>
 
 #include <CLI/CLI.hpp>
@@ -95,13 +96,17 @@ int main(int argc, char** argv) {
       gl_context_mib = residentMiB("VmRSS") - before;
       gl->setVolume(volume);
       gl->setTransferFunction(table, params);
+      volume.data = VoxelStorage();  // as `voxray render` does: the texture holds the voxels
     }
     // One CPU renderer for the run, prepared as the viewer's: what it builds once per volume
     // (the y-pair copy here, the brick grid in the warm-up frame) is not timed; every frame
     // still sets the TF, with its occupancy map.
-    CpuRenderer cpu(volume);
-    if (renderer == "cpu" && !off("y-pairs")) cpu.prepareForManyFrames(threads);
-    cpu.useCellMask(!off("cell-mask"));
+    std::optional<CpuRenderer> cpu;
+    if (!gl) {
+      cpu.emplace(volume);
+      if (!off("y-pairs")) cpu->prepareForManyFrames(threads);
+      cpu->useCellMask(!off("cell-mask"));
+    }
     std::vector<double> ms;
     std::uint64_t samples = 0;
     int used_threads = 1;
@@ -117,7 +122,7 @@ int main(int argc, char** argv) {
         samples = stats.samples;
       } else {
         RenderStats stats;
-        last = renderCpu(cpu, params, table, threads, &stats);
+        last = renderCpu(*cpu, params, table, threads, &stats);
         samples = stats.samples;
         used_threads = stats.threads;
       }

@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
+#include "core/error.h"
 #include "core/image.h"
 #include "core/render_params.h"
 #include "core/transfer_function.h"
@@ -13,14 +15,21 @@
 using namespace voxray;
 using namespace voxray::test;
 
+namespace {
+// A ball of values falling from 100 at its centre (14, 18, 15) to 0 at radius 12.5.
+Volume ball() {
+  return proceduralVolume({40, 36, 30}, [](int i, int j, int k) {
+    const double r = std::sqrt((i - 14.0) * (i - 14.0) + (j - 18.0) * (j - 18.0) + (k - 15.0) * (k - 15.0));
+    return float(std::max(0.0, 100.0 - 8.0 * r));
+  });
+}
+}  // namespace
+
 // The CPU brick grid is built at the first render and kept: a second render, with another
 // mode, TF and camera, must be the picture a fresh renderer makes, and the picture without
 // empty-space skipping (so the kept grid is the volume's, not an empty or stale one).
 TEST(SceneRenderer, TheKeptBrickGridGivesTheSamePictureAsAFreshRenderer) {
-  const Volume v = proceduralVolume({40, 36, 30}, [](int i, int j, int k) {
-    const double r = std::sqrt((i - 14.0) * (i - 14.0) + (j - 18.0) * (j - 18.0) + (k - 15.0) * (k - 15.0));
-    return float(std::max(0.0, 100.0 - 8.0 * r));
-  });
+  const Volume v = ball();
   Scene first = alongTheRows(v, RenderMode::mip);
   Scene second = alongTheRows(v, RenderMode::composite);
   lookAlongAxis(second, v, 2, 40.0);
@@ -43,4 +52,32 @@ TEST(SceneRenderer, TheKeptBrickGridGivesTheSamePictureAsAFreshRenderer) {
   int lit = 0;
   for (const glm::vec4& p : again.pixels) lit += p.a > 0.1f;
   EXPECT_GT(lit, 50) << "the test scene must show something";
+}
+
+// A gl renderer needs the voxels only while it is made (`voxray render` releases them then):
+// with its volume's voxels released after, it renders the picture of one whose volume kept
+// them, for a second scene too. Were the volume read again at a render, the released one would
+// upload nothing.
+TEST(SceneRenderer, GlReadsTheVoxelsOnlyWhileItIsMade) {
+  const Volume v = ball();
+  Scene first = alongTheRows(v, RenderMode::composite);
+  Scene second = alongTheRows(v, RenderMode::mip);
+  lookAlongAxis(second, v, 2, 40.0);
+  std::vector<Image> kept_pictures, released_pictures;
+  try {
+    SceneRenderer kept(v, RendererKind::gl);
+    for (const Scene* s : {&first, &second}) kept_pictures.push_back(kept.render(*s));
+  } catch (const Error& e) {
+    GTEST_SKIP() << "no headless OpenGL 4.5: " << e.what();
+  }
+  Volume released = v;
+  SceneRenderer renderer(released, RendererKind::gl);
+  released.data = VoxelStorage();
+  for (const Scene* s : {&first, &second}) released_pictures.push_back(renderer.render(*s));
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_TRUE(released_pictures[i].pixels == kept_pictures[i].pixels) << "scene " << i;
+    int lit = 0;
+    for (const glm::vec4& p : released_pictures[i].pixels) lit += p.a > 0.1f;
+    EXPECT_GT(lit, 50) << "scene " << i << " must show something";
+  }
 }

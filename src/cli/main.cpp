@@ -211,6 +211,9 @@ int runRender(const RenderOptions& opt) {
   Volume volume = loadVolume(scene.volume);
   // For gl the EGL context and the volume upload are made once and serve every frame.
   SceneRenderer renderer(volume, parseRendererKind(opt.renderer), opt.threads, frames);
+  // The voxels are in the texture now: without the host copy a gl render holds them once (on
+  // llvmpipe both copies are in host memory; the 0.5 mm brain's is 35 MB).
+  if (renderer.kind() == RendererKind::gl) volume.data = VoxelStorage();
   const ResolvedCamera start = resolveCamera(scene, volume);
   const bool progress_bar = opt.turntable > 0 && ::isatty(STDERR_FILENO);
   const auto began = std::chrono::steady_clock::now();

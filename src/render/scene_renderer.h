@@ -23,7 +23,9 @@ const char* rendererKindName(RendererKind kind);
 class SceneRenderer {
  public:
   // `volume` must outlive the renderer. For gl a headless EGL context is made once, here,
-  // and the volume uploaded once; successive renders (a turntable) reuse both. For cpu one
+  // and the volume uploaded once; successive renders (a turntable) reuse both. After that a
+  // gl renderer reads only the volume's geometry and value range, so the caller may release
+  // the voxels (`voxray render` does: the texture then holds the only copy). For cpu one
   // CpuRenderer serves every render, so its brick grid is built once; `pictures`: how many
   // renders will follow (a turntable's frames), and with more than one it is prepared for
   // many frames (CpuRenderer::prepareForManyFrames).
