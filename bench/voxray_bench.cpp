@@ -1,7 +1,8 @@
 // voxray_bench: times repeated renders of one scene in one process, so that start-up,
 // volume upload and shader compilation (llvmpipe compiles at the first draw) are not
 // counted. Prints one JSON line: per-frame times, median, samples per second, and the
-// process's peak resident memory (volume, brick grid, GL copies and images included).
+// process's peak resident memory (volume, brick grid, GL copies and images included; with gl,
+// as in `voxray render`, the host copy of the voxels is released once it is uploaded).
 //   voxray_bench SCENE --renderer cpu|gl [--frames N] [--warmup N] [--size WxH] [--threads N] [--set K=V]...
 //                [--without skipping|cell-mask|y-pairs]... [--simd-target NAME]
 // --without and --simd-target switch one technique of the CPU renderer off, for the ablation
@@ -48,6 +49,21 @@ double residentMiB(const std::string& field) {
   return 0.0;
 }
 
+// The private part of the peak: resident pages less those mapped from files (the libraries'
+// code and read-only data: llvmpipe's LLVM alone is most of a GL row's), which are shared with
+// every process that maps them and which the kernel can drop and read again. Exact only while
+// the peak is resident, so it is read at the points where a peak can fall (after the upload,
+// before a gl run releases the host copy of the voxels; after each frame) and kept where the
+// peak then was the process's peak so far; reported only if no later peak passed it.
+struct PeakPrivate {
+  double mib = -1.0, at_peak_mib = -1.0;  // the reading, and VmHWM when it was taken
+  void read() {
+    const double peak = residentMiB("VmHWM");
+    if (peak - residentMiB("VmRSS") < 0.5) mib = peak - residentMiB("RssFile"), at_peak_mib = peak;
+  }
+  bool known() const { return mib >= 0.0 && residentMiB("VmHWM") - at_peak_mib < 0.5; }
+};
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -83,6 +99,7 @@ int main(int argc, char** argv) {
       throw Error("--simd-target " + simd_target + ": not one of this build and processor's:" + known);
     }
 
+    PeakPrivate peak_private;
     std::unique_ptr<EglContext> context;
     std::unique_ptr<GlRenderer> gl;
     std::string gl_renderer;  // which OpenGL ran it (llvmpipe, or a GPU driver), for the report
@@ -96,6 +113,7 @@ int main(int argc, char** argv) {
       gl_context_mib = residentMiB("VmRSS") - before;
       gl->setVolume(volume);
       gl->setTransferFunction(table, params);
+      peak_private.read();
       volume.data = VoxelStorage();  // as `voxray render` does: the texture holds the voxels
     }
     // One CPU renderer for the run, prepared as the viewer's: what it builds once per volume
@@ -128,16 +146,13 @@ int main(int argc, char** argv) {
       }
       double t = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
       if (i >= warmup) ms.push_back(t);
+      peak_private.read();
     }
     // The peak of loading, preparing and rendering, read before the PNG for the PSNR is written:
     // stb's encoder holds the filtered rows and the whole compressed file (~10 MiB at 1024²), a
     // cost of this harness, not of rendering.
     const double peak_rss_mib = residentMiB("VmHWM");
-    // The private part of the peak: resident pages less those mapped from files (the
-    // libraries' code and read-only data: llvmpipe's LLVM alone is most of a GL row's),
-    // which are shared with every process that maps them and which the kernel can drop
-    // and read again. Exact only while the peak is still resident, so left out otherwise.
-    const double rss_now_mib = residentMiB("VmRSS"), rss_file_mib = residentMiB("RssFile");
+    const bool peak_private_known = peak_private.known();
     if (!output.empty()) writePngAtomic(output, last.width, last.height, toRgba8(last));
     std::vector<double> sorted = ms;
     std::sort(sorted.begin(), sorted.end());
@@ -150,7 +165,7 @@ int main(int argc, char** argv) {
                           {"threads", used_threads},
                           {"samples_per_second", double(samples) / (median * 1e-3)}};
     out["max_rss_mib"] = peak_rss_mib;
-    if (peak_rss_mib - rss_now_mib < 0.5) out["peak_private_mib"] = peak_rss_mib - rss_file_mib;
+    if (peak_private_known) out["peak_private_mib"] = peak_private.mib;
     out["gl_context_mib"] = gl_context_mib;
     out["gl_renderer"] = gl_renderer;
     out["simd_target"] = simdTargetName();

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <optional>
 #include <vector>
 
 #include "core/error.h"
@@ -57,19 +58,21 @@ TEST(SceneRenderer, TheKeptBrickGridGivesTheSamePictureAsAFreshRenderer) {
 // A gl renderer needs the voxels only while it is made (`voxray render` releases them then):
 // with its volume's voxels released after, it renders the picture of one whose volume kept
 // them, for a second scene too. Were the volume read again at a render, the released one would
-// upload nothing.
+// find no voxels there (uploading them again at each render crashes this test).
 TEST(SceneRenderer, GlReadsTheVoxelsOnlyWhileItIsMade) {
   const Volume v = ball();
   Scene first = alongTheRows(v, RenderMode::composite);
   Scene second = alongTheRows(v, RenderMode::mip);
   lookAlongAxis(second, v, 2, 40.0);
-  std::vector<Image> kept_pictures, released_pictures;
+  std::optional<SceneRenderer> kept;
   try {
-    SceneRenderer kept(v, RendererKind::gl);
-    for (const Scene* s : {&first, &second}) kept_pictures.push_back(kept.render(*s));
+    kept.emplace(v, RendererKind::gl);
   } catch (const Error& e) {
     GTEST_SKIP() << "no headless OpenGL 4.5: " << e.what();
   }
+  std::vector<Image> kept_pictures, released_pictures;
+  for (const Scene* s : {&first, &second}) kept_pictures.push_back(kept->render(*s));
+  kept.reset();  // one EGL context at a time
   Volume released = v;
   SceneRenderer renderer(released, RendererKind::gl);
   released.data = VoxelStorage();
