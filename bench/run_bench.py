@@ -320,9 +320,9 @@ def main():
         "llvmpipe: its code and threads; it compiles the shader itself at the first draw, which comes on top). "
         "Private: the peak less the pages mapped from files (the libraries' code and read-only data, shared "
         "with other processes; most of a GL row's are llvmpipe's LLVM), where the peak was still resident "
-        "when read (after the GL upload or after a frame). voxray gl releases its host copy of the voxels once "
-        "they are uploaded, as `voxray render` does. The target of issue 4 (2.5 × the raw volume + 64 MB) is 86 MiB for the chest and 152 MiB "
-        "for the brain.",
+        "when read (after the GL upload or after a frame). voxray gl releases its host copy of the voxels "
+        "once they are uploaded, as `voxray render` does. The target of issue 4 (2.5 × the raw volume "
+        "+ 64 MB) is 86 MiB for the chest and 152 MiB for the brain.",
     ]
     if warnings:
         lines += ["", "Alignment warnings (their PSNR measures the misalignment):", ""] + [f"- {w}" for w in warnings]

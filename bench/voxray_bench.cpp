@@ -34,19 +34,28 @@ using namespace voxray;
 
 namespace {
 
-// Resident memory of this process from /proc/self/status: VmHWM (the peak) or VmRSS (now).
-// Not getrusage's ru_maxrss: Linux carries that over from the parent across fork + exec,
-// so under a Python driver it would report the driver's size.
-double residentMiB(const std::string& field) {
+// Resident memory of this process from /proc/self/status, in MiB, read in one pass: VmHWM (the
+// peak), VmRSS (now) and RssFile (the part of now mapped from files). Not getrusage's
+// ru_maxrss: Linux carries that over from the parent across fork + exec, so under a Python
+// driver it would report the driver's size.
+struct Resident {
+  double peak = 0.0, now = 0.0, file = 0.0;
+};
+Resident readResident() {
+  Resident r;
   std::ifstream status("/proc/self/status");
-  for (std::string line; std::getline(status, line);)
-    if (line.rfind(field + ":", 0) == 0) {
-      std::istringstream fields(line.substr(field.size() + 1));
-      double kib = 0.0;
-      fields >> kib;
-      return kib / 1024.0;
-    }
-  return 0.0;
+  for (std::string line; std::getline(status, line);) {
+    const auto colon = line.find(':');
+    if (colon == std::string::npos) continue;
+    const std::string field = line.substr(0, colon);
+    double* into = field == "VmHWM" ? &r.peak : field == "VmRSS" ? &r.now : field == "RssFile" ? &r.file : nullptr;
+    if (!into) continue;
+    std::istringstream value(line.substr(colon + 1));
+    double kib = 0.0;
+    value >> kib;
+    *into = kib / 1024.0;
+  }
+  return r;
 }
 
 // The private part of the peak: resident pages less those mapped from files (the libraries'
@@ -58,10 +67,10 @@ double residentMiB(const std::string& field) {
 struct PeakPrivate {
   double mib = -1.0, at_peak_mib = -1.0;  // the reading, and VmHWM when it was taken
   void read() {
-    const double peak = residentMiB("VmHWM");
-    if (peak - residentMiB("VmRSS") < 0.5) mib = peak - residentMiB("RssFile"), at_peak_mib = peak;
+    const Resident r = readResident();
+    if (r.peak - r.now < 0.5) mib = r.peak - r.file, at_peak_mib = r.peak;
   }
-  bool known() const { return mib >= 0.0 && residentMiB("VmHWM") - at_peak_mib < 0.5; }
+  bool known() const { return mib >= 0.0 && readResident().peak - at_peak_mib < 0.5; }
 };
 
 }  // namespace
@@ -105,12 +114,12 @@ int main(int argc, char** argv) {
     std::string gl_renderer;  // which OpenGL ran it (llvmpipe, or a GPU driver), for the report
     double gl_context_mib = 0.0;  // what the context and the compiled shaders hold before any volume
     if (renderer == "gl") {
-      const double before = residentMiB("VmRSS");
+      const double before = readResident().now;
       context = EglContext::createHeadless();
       gl_renderer = std::string(reinterpret_cast<const char*>(glGetString(GL_RENDERER))) + ", " +
                     reinterpret_cast<const char*>(glGetString(GL_VERSION));
       gl = std::make_unique<GlRenderer>();
-      gl_context_mib = residentMiB("VmRSS") - before;
+      gl_context_mib = readResident().now - before;
       gl->setVolume(volume);
       gl->setTransferFunction(table, params);
       peak_private.read();
@@ -151,7 +160,7 @@ int main(int argc, char** argv) {
     // The peak of loading, preparing and rendering, read before the PNG for the PSNR is written:
     // stb's encoder holds the filtered rows and the whole compressed file (~10 MiB at 1024²), a
     // cost of this harness, not of rendering.
-    const double peak_rss_mib = residentMiB("VmHWM");
+    const double peak_rss_mib = readResident().peak;
     const bool peak_private_known = peak_private.known();
     if (!output.empty()) writePngAtomic(output, last.width, last.height, toRgba8(last));
     std::vector<double> sorted = ms;

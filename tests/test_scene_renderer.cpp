@@ -24,6 +24,12 @@ Volume ball() {
     return float(std::max(0.0, 100.0 - 8.0 * r));
   });
 }
+// Pixels whose alpha is over 0.1: how much of a picture shows something.
+int shownPixels(const Image& image) {
+  int shown = 0;
+  for (const glm::vec4& p : image.pixels) shown += p.a > 0.1f;
+  return shown;
+}
 }  // namespace
 
 // The CPU brick grid is built at the first render and kept: a second render, with another
@@ -50,9 +56,7 @@ TEST(SceneRenderer, TheKeptBrickGridGivesTheSamePictureAsAFreshRenderer) {
   const Image unskipped = renderCpu(v, params, bakeTransferFunction(second.tf, v.range), 0, &all);
   EXPECT_GT(psnr(toRgba8(again), toRgba8(unskipped)), 60.0);
   EXPECT_LT(stats.samples, all.samples) << "the kept grid let the renderer skip nothing";
-  int lit = 0;
-  for (const glm::vec4& p : again.pixels) lit += p.a > 0.1f;
-  EXPECT_GT(lit, 50) << "the test scene must show something";
+  EXPECT_GT(shownPixels(again), 50) << "the test scene must show something";
 }
 
 // A gl renderer needs the voxels only while it is made (`voxray render` releases them then):
@@ -79,8 +83,6 @@ TEST(SceneRenderer, GlReadsTheVoxelsOnlyWhileItIsMade) {
   for (const Scene* s : {&first, &second}) released_pictures.push_back(renderer.render(*s));
   for (int i = 0; i < 2; ++i) {
     EXPECT_TRUE(released_pictures[i].pixels == kept_pictures[i].pixels) << "scene " << i;
-    int lit = 0;
-    for (const glm::vec4& p : released_pictures[i].pixels) lit += p.a > 0.1f;
-    EXPECT_GT(lit, 50) << "scene " << i << " must show something";
+    EXPECT_GT(shownPixels(released_pictures[i]), 50) << "scene " << i << " must show something";
   }
 }
